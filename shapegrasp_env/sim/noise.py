@@ -1,0 +1,183 @@
+"""Structured-light (PrimeSense / Asus Xtion) depth noise, applied to an ideal z-depth image.
+
+The model, with its sources (numbers in ``reference/hardware.md``):
+
+- axial noise (Nguyen, Izadi & Lovell 2012, "Modeling Kinect sensor noise for improved 3D
+  reconstruction and tracking"): ``sigma_z = 0.0012 + 0.0019 (z - 0.4)^2
+  + 0.0001 / sqrt(z) * theta^2 / (pi/2 - theta)^2`` metres, theta the angle between the
+  viewing ray and the surface normal;
+- lateral noise (same paper): ``sigma_L = 0.8 + 0.035 theta / (pi/2 - theta)`` pixels at the
+  native 640 x 480, scaled to the output width; it moves depth edges, so it is applied only
+  in a band around depth discontinuities (on smooth surfaces it is already part of sigma_z);
+- disparity quantization: the sensor measures disparity ``d = f b / z`` in steps of 1/8 px
+  at the native resolution, so depth comes in steps ``dz = z^2 dd / (f b)``;
+- missing data (0): beyond the range limits, at grazing incidence (a ramp of dropout
+  probability between two angles) and in the projector's shadow beside depth edges (parts of
+  the scene the camera sees but the projector, ``baseline`` to its side, does not light).
+
+Everything is vectorized; the random draws come from the ``np.random.Generator`` passed in,
+so one seed gives one image.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class NoiseParams:
+    """Coefficients of the Xtion noise model (defaults: Nguyen et al. 2012, hardware.md)."""
+
+    sigma_base_m: float = 0.0012  # Nguyen 2012, Eq. for sigma_z: constant term
+    sigma_quad_m: float = 0.0019  # ... quadratic-in-distance coefficient
+    sigma_quad_z0_m: float = 0.4  # ... distance of the minimum
+    sigma_angle_m: float = 0.0001  # ... incidence-angle coefficient
+    lateral_sigma_px: float = 0.8  # Nguyen 2012 sigma_L at 640x480
+    lateral_angle_px: float = 0.035  # ... incidence-angle coefficient of sigma_L
+    disparity_step_px: float = 0.125  # PrimeSense sub-pixel disparity step (1/8 px)
+    native_width: int = 640  # disparity is measured at the native 640 x 480
+    grazing_start_deg: float = 70.0  # dropout probability 0 below this incidence angle
+    grazing_full_deg: float = 85.0  # ... and 1 above this one (structured light: no return)
+    edge_threshold_m: float = 0.02  # depth jump that counts as an edge for lateral noise
+    shadow: bool = True  # projector shadow beside depth edges
+    projector_side: int = 1  # +1: projector at +x (right) of the IR camera, -1: left
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.grazing_start_deg < self.grazing_full_deg <= 90.0:
+            raise ValueError(
+                "need 0 <= grazing_start_deg < grazing_full_deg <= 90, got "
+                f"{self.grazing_start_deg}, {self.grazing_full_deg}"
+            )
+        if self.projector_side not in (1, -1):
+            raise ValueError(f"projector_side must be +1 or -1, got {self.projector_side}")
+        if self.disparity_step_px < 0 or self.native_width <= 0:
+            raise ValueError("disparity_step_px must be >= 0 and native_width > 0")
+
+
+def axial_sigma(p: NoiseParams, z: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """Standard deviation of the depth noise (m) at depth ``z`` (m), incidence ``theta`` (rad)."""
+    theta = np.minimum(theta, np.float32(math.pi / 2 - 1e-3))
+    dz = z - np.float32(p.sigma_quad_z0_m)
+    rest = np.float32(math.pi / 2) - theta
+    ang = (theta * theta) / (rest * rest * np.sqrt(z))
+    return (
+        np.float32(p.sigma_base_m)
+        + np.float32(p.sigma_quad_m) * dz * dz
+        + np.float32(p.sigma_angle_m) * ang
+    )
+
+
+def quantization_step(
+    p: NoiseParams, z: np.ndarray, fx: float, width: int, baseline_m: float
+) -> np.ndarray:
+    """Depth step (m) of one disparity step at depth ``z``: ``z^2 dd / (f_native b)``."""
+    f_native = fx * p.native_width / width
+    return np.asarray(z) ** 2 * p.disparity_step_px / (f_native * baseline_m)
+
+
+def expected_std(
+    p: NoiseParams, z: np.ndarray, theta: np.ndarray, fx: float, width: int, baseline_m: float
+) -> np.ndarray:
+    """Std of the sensor's depth readings: axial noise and uniform quantization error combined."""
+    q = quantization_step(p, z, fx, width, baseline_m)
+    return np.sqrt(axial_sigma(p, z, theta) ** 2 + q**2 / 12.0)
+
+
+def quantize(p: NoiseParams, z: np.ndarray, fx: float, width: int, baseline_m: float) -> np.ndarray:
+    """Round depth to the nearest disparity level (what the sensor's triangulation reports)."""
+    if p.disparity_step_px == 0:
+        return z
+    fb = fx * p.native_width / width * baseline_m
+    steps = np.rint(np.float32(fb / p.disparity_step_px) / z)
+    return np.float32(fb / p.disparity_step_px) / steps
+
+
+def grazing_dropout_probability(p: NoiseParams, theta: np.ndarray) -> np.ndarray:
+    """Probability that a pixel seen at incidence ``theta`` (rad) returns nothing."""
+    t0, t1 = math.radians(p.grazing_start_deg), math.radians(p.grazing_full_deg)
+    return np.clip((theta - t0) / (t1 - t0), 0.0, 1.0)
+
+
+def projector_shadow(z: np.ndarray, fx: float, baseline_m: float, side: int) -> np.ndarray:
+    """Mask (H, W) of pixels the projector cannot light; ``z`` is z-depth, 0 = nothing there.
+
+    With the projector ``baseline_m`` along +x (``side=+1``), a scene point at column ``u`` is
+    at projector column ``u - f b / z``. The point is occluded from the projector iff some
+    pixel further right in the same row (the epipolar line) maps to a projector column at or
+    left of it, which is a running minimum over the row from the right.
+    """
+    if side < 0:  # mirror the problem so the projector is always to the right
+        z = z[:, ::-1]
+    with np.errstate(divide="ignore"):
+        disparity = np.float32(fx * baseline_m) / z.astype(np.float32)  # inf where z == 0
+    cols = np.arange(z.shape[1], dtype=np.float32)
+    proj = cols[None, :] - disparity
+    proj[z <= 0] = np.inf  # nothing there: occludes nothing
+    right_min = np.minimum.accumulate(proj[:, ::-1], axis=1)[:, ::-1]
+    shadow = np.zeros(z.shape, dtype=bool)
+    shadow[:, :-1] = (proj[:, :-1] >= right_min[:, 1:]) & (z[:, :-1] > 0)
+    return shadow[:, ::-1] if side < 0 else shadow
+
+
+def edge_band(z: np.ndarray, threshold: float) -> np.ndarray:
+    """Pixels next to a depth discontinuity (jump > ``threshold`` or valid/missing border)."""
+    band = np.zeros(z.shape, dtype=bool)
+    dx = np.abs(z[:, 1:] - z[:, :-1]) > threshold
+    dy = np.abs(z[1:, :] - z[:-1, :]) > threshold
+    band[:, 1:] |= dx
+    band[:, :-1] |= dx
+    band[1:, :] |= dy
+    band[:-1, :] |= dy
+    return band
+
+
+def apply_noise(
+    p: NoiseParams,
+    z: np.ndarray,
+    cos_incidence: np.ndarray,
+    rng: np.random.Generator,
+    fx: float,
+    baseline_m: float,
+    min_range: float,
+    max_range: float,
+) -> np.ndarray:
+    """Noisy float32 depth from ideal z-depth ``z`` (H, W; 0 = no hit) and |cos(incidence)|."""
+    height, width = z.shape
+    z = np.array(z, dtype=np.float32, order="C")
+    cos_inc = np.array(cos_incidence, dtype=np.float32, order="C")
+    if p.shadow:
+        z[projector_shadow(z, fx, baseline_m, p.projector_side)] = 0.0
+    zf, cf = z.ravel(), cos_inc.ravel()
+
+    # Lateral noise: edge pixels take the depth of a neighbour drawn from N(0, sigma_L).
+    band = np.flatnonzero(edge_band(z, p.edge_threshold_m))
+    if band.size:
+        th = np.arccos(np.clip(cf[band], 0.0, 1.0))
+        th_ratio = th / (np.float32(math.pi / 2) - np.minimum(th, np.float32(1.5)))
+        sigma_l = (p.lateral_sigma_px + p.lateral_angle_px * th_ratio) * (width / p.native_width)
+        offs = np.rint(rng.standard_normal((2, band.size), dtype=np.float32) * sigma_l).astype(
+            np.intp
+        )
+        vv = np.clip(band // width + offs[0], 0, height - 1)
+        uu = np.clip(band % width + offs[1], 0, width - 1)
+        src = vv * width + uu
+        z_new, c_new = zf[src], cf[src]
+        zf[band], cf[band] = z_new, c_new
+
+    valid = np.flatnonzero(zf > 0)
+    zv = zf[valid]
+    tv = np.arccos(np.minimum(cf[valid], np.float32(1.0)))
+    zv += axial_sigma(p, zv, tv) * rng.standard_normal(zv.size, dtype=np.float32)
+    zv = quantize(p, np.maximum(zv, np.float32(1e-3)), fx, width, baseline_m)
+    keep = (zv >= min_range) & (zv <= max_range)
+    # Grazing dropouts: uniform draws only where the dropout probability is not zero.
+    risky = np.flatnonzero(tv > math.radians(p.grazing_start_deg))
+    if risky.size:
+        drop = rng.random(risky.size, dtype=np.float32) < grazing_dropout_probability(p, tv[risky])
+        keep[risky[drop]] = False
+    out = np.zeros(height * width, dtype=np.float32)
+    out[valid[keep]] = zv[keep]
+    return out.reshape(height, width)

@@ -1,0 +1,345 @@
+"""The wrist depth sensor: an Asus Xtion rendered by ray casting, with its noise.
+
+No GPU or OpenGL context is needed: depth comes from ``mujoco.mj_multiRay`` against the
+scene's collision geoms (what the fingers can touch is what the sensor sees), then the
+structured-light noise model of :mod:`shapegrasp_env.sim.noise` is applied.
+
+Speed: casting all 320 x 240 rays costs more than the 5 ms budget once a robot is in the
+scene, so rays are cast coarse-to-fine. A grid of every ``coarse_stride``-th pixel is cast
+first. Inside a grid cell whose four corners hit the same planar face (a plane or one face
+of a box: same geom, same normal), inverse depth is affine in the pixel coordinates, so it
+is interpolated exactly. Every other cell (edges, curved or mesh surfaces) is cast at full
+resolution, and so is the projected bounding box of every geom that could slip between
+grid samples: geoms of moving bodies (objects, robot links), non-planar geoms and small
+static ones. ``coarse_stride=1`` casts every pixel. The one approximation left: a thin
+static planar geom seen as a diagonal sliver less than ``coarse_stride`` px wide could be
+missed; the scenes' static geoms (floor, table, tripod) are not like that.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from shapegrasp_env.perception.camera import CameraIntrinsics
+from shapegrasp_env.sim.camera_frames import camera_pose_opencv
+from shapegrasp_env.sim.noise import NoiseParams, apply_noise
+
+_PLANAR = (int(mujoco.mjtGeom.mjGEOM_PLANE), int(mujoco.mjtGeom.mjGEOM_BOX))
+_NEAR_CLIP_M = 0.05  # bounding boxes are clipped here before projection (see _forced_rects)
+_BOX_EDGES = np.array(
+    [(a, b) for a in range(8) for b in range(8) if a < b and bin(a ^ b).count("1") == 1]
+)
+_NORMAL_KEY = np.array([0.5773502691896258, 0.2113248654051871, 0.7886751345948129])
+_SIGNS = np.array([[(i >> k & 1) * 2 - 1 for k in range(3)] for i in range(8)], dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """The depth sensor; defaults are the Asus Xtion Pro Live as the paper used it."""
+
+    width: int = 320  # the paper's resolution
+    height: int = 240
+    fov_x_deg: float = 58.0  # Xtion spec (hardware.md)
+    fov_y_deg: float = 45.0
+    min_range: float = 0.5  # spec says 0.8 m; in practice readings from ~0.5 m (hardware.md)
+    max_range: float = 3.5  # Xtion spec
+    noise: bool = True
+    baseline_m: float = 0.075  # projector-IR camera baseline (hardware.md, ISPRS paper)
+    noise_params: NoiseParams = field(default_factory=NoiseParams)
+    coarse_stride: int = 2  # 1 = cast every pixel (see module docstring)
+    geom_groups: tuple[int, ...] | None = None  # None: every group holding a collision geom
+    exclude_camera_body: bool = True  # do not see the housing the camera sits in
+
+    def __post_init__(self) -> None:
+        if self.width < 2 or self.height < 2:
+            raise ValueError(f"sensor size must be at least 2x2, got {self.width}x{self.height}")
+        for name in ("fov_x_deg", "fov_y_deg"):
+            if not 0.0 < getattr(self, name) < 180.0:
+                raise ValueError(f"{name} must be in (0, 180), got {getattr(self, name)}")
+        if not 0.0 <= self.min_range < self.max_range:
+            raise ValueError(
+                f"need 0 <= min_range < max_range, got {self.min_range}, {self.max_range}"
+            )
+        if self.baseline_m <= 0:
+            raise ValueError(f"baseline_m must be positive, got {self.baseline_m}")
+        if self.coarse_stride < 1:
+            raise ValueError(f"coarse_stride must be >= 1, got {self.coarse_stride}")
+        if self.geom_groups is not None and any(not 0 <= g < 6 for g in self.geom_groups):
+            raise ValueError(f"geom_groups must be MuJoCo groups 0-5, got {self.geom_groups}")
+
+    def intrinsics(self) -> CameraIntrinsics:
+        """Pinhole intrinsics of this sensor (principal point at the image centre)."""
+        return CameraIntrinsics.from_fov(self.width, self.height, self.fov_x_deg, self.fov_y_deg)
+
+
+@dataclass(frozen=True)
+class DepthFrame:
+    """One depth image: z-depth along the optical axis (m, float32, 0 = no reading)."""
+
+    depth: np.ndarray
+    intrinsics: CameraIntrinsics
+    world_T_camera: np.ndarray  # 4x4, OpenCV convention (x right, y down, z forward)
+
+
+@dataclass(frozen=True)
+class IdealDepth:
+    """Noise-free ray-cast result: z-depth (0 = no hit), hit geom ids, |cos incidence|."""
+
+    depth: np.ndarray
+    geom_id: np.ndarray
+    cos_incidence: np.ndarray
+    rays_cast: int
+
+
+class DepthSensor:
+    """Renders depth frames of a MuJoCo scene from a camera pose by ray casting."""
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        config: SensorConfig | None = None,
+        camera: str | None = "wrist_depth",
+    ) -> None:
+        self.model = model
+        self.config = config or SensorConfig()
+        self.intrinsics = self.config.intrinsics()
+        self.camera_id = -1
+        self._exclude_body = -1
+        if camera is not None:
+            self.camera_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+            if self.camera_id < 0:
+                names = [model.camera(i).name for i in range(model.ncam)]
+                raise ValueError(f"no camera named {camera!r} in the model; cameras: {names}")
+            if self.config.exclude_camera_body:
+                self._exclude_body = int(model.cam_bodyid[self.camera_id])
+        self._geomgroup = self._groups(model)
+        self._prepare_geoms(model)
+        self._prepare_pixels()
+
+    # ---------------------------------------------------------------- setup (once)
+    def _groups(self, model: mujoco.MjModel) -> np.ndarray:
+        groups = self.config.geom_groups
+        if groups is None:
+            collides = (model.geom_contype != 0) | (model.geom_conaffinity != 0)
+            groups = tuple(sorted({int(g) for g in model.geom_group[collides] if 0 <= g < 6}))
+        mask = np.zeros(6, dtype=np.uint8)
+        mask[list(groups)] = 1
+        return mask
+
+    def _prepare_geoms(self, model: mujoco.MjModel) -> None:
+        """Which geoms the rays can hit, and which need exact casting over their image box."""
+        seen = self._geomgroup[np.clip(model.geom_group, 0, 5)].astype(bool)
+        seen &= (model.geom_group >= 0) & (model.geom_group < 6)
+        if self._exclude_body >= 0:
+            seen &= model.geom_bodyid != self._exclude_body
+        self._geom_seen = seen
+        static = model.body_weldid[model.geom_bodyid] == 0
+        planar = np.isin(model.geom_type, _PLANAR)
+        plane = model.geom_type == int(mujoco.mjtGeom.mjGEOM_PLANE)
+        self._geom_planar = planar
+        # Boxes of these geoms are always cast exactly; static planar boxes only if small.
+        self._always_forced = np.flatnonzero(seen & ~(static & planar))
+        self._maybe_forced = np.flatnonzero(seen & static & planar & ~plane)
+
+    def _prepare_pixels(self) -> None:
+        cfg, k = self.config, self.intrinsics
+        W, H, s = cfg.width, cfg.height, cfg.coarse_stride
+        rays = k.pixel_rays().reshape(-1, 3)  # z = 1: ray parameter = z-depth
+        self._rays = rays
+        self._rx, self._ry = rays[:, 0].copy(), rays[:, 1].copy()
+        self._rinv = 1.0 / np.linalg.norm(rays, axis=1)
+        hc, wc = (H - 1) // s + 1, (W - 1) // s + 1
+        self._hc, self._wc = hc, wc
+        vv, uu = np.divmod(np.arange(H * W), W)
+        corner = (vv % s == 0) & (uu % s == 0)
+        self._corner_pix = np.flatnonzero(corner)  # row-major = coarse grid order
+        self._corner_rays = rays[self._corner_pix]
+        if s == 1 or hc < 2 or wc < 2:
+            self._interp = False
+            return
+        self._interp = True
+        bi = np.minimum(vv // s, hc - 2)
+        bj = np.minimum(uu // s, wc - 2)
+        self._beyond = (vv > (hc - 1) * s) | (uu > (wc - 1) * s)
+        self._block = bi * (wc - 1) + bj
+        self._c00 = bi * wc + bj
+        self._is_corner = corner
+        cols, rows = np.arange(W), np.arange(H)
+        self._bj = np.minimum(cols // s, wc - 2)
+        self._bi = np.minimum(rows // s, hc - 2)
+        self._wu1 = np.clip((cols - self._bj * s) / s, 0.0, 1.0)
+        self._wu0 = 1.0 - self._wu1
+        self._wv1 = np.clip((rows - self._bi * s) / s, 0.0, 1.0)
+        self._wv0 = 1.0 - self._wv1
+
+    # ---------------------------------------------------------------- per frame
+    def capture(
+        self,
+        data: mujoco.MjData,
+        rng: np.random.Generator,
+        world_T_camera: np.ndarray | None = None,
+    ) -> DepthFrame:
+        """A depth frame from the camera's current pose or from ``world_T_camera`` (OpenCV).
+
+        ``data`` must have current kinematics (after ``mj_forward`` or ``mj_step``).
+        """
+        pose = self._pose(data, world_T_camera)
+        ideal = self.render_ideal(data, pose)
+        cfg = self.config
+        if cfg.noise:
+            depth = apply_noise(
+                cfg.noise_params,
+                ideal.depth,
+                ideal.cos_incidence,
+                rng,
+                self.intrinsics.fx,
+                cfg.baseline_m,
+                cfg.min_range,
+                cfg.max_range,
+            )
+        else:
+            d = ideal.depth
+            depth = np.where((d >= cfg.min_range) & (d <= cfg.max_range), d, 0.0).astype(np.float32)
+        return DepthFrame(depth=depth, intrinsics=self.intrinsics, world_T_camera=pose)
+
+    def _pose(self, data: mujoco.MjData, world_T_camera: np.ndarray | None) -> np.ndarray:
+        if world_T_camera is None:
+            if self.camera_id < 0:
+                raise ValueError("this sensor has no MuJoCo camera; pass world_T_camera")
+            return camera_pose_opencv(data, self.camera_id)
+        pose = np.asarray(world_T_camera, dtype=np.float64)
+        if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
+            raise ValueError(f"world_T_camera must be a finite 4x4 matrix, got shape {pose.shape}")
+        R = pose[:3, :3]
+        if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+            raise ValueError("world_T_camera's rotation is not a proper rotation matrix")
+        return pose.copy()
+
+    def render_ideal(self, data: mujoco.MjData, world_T_camera: np.ndarray) -> IdealDepth:
+        """Noise-free z-depth (m, 0 = no hit within max range) seen from ``world_T_camera``."""
+        cfg = self.config
+        R, p = world_T_camera[:3, :3], np.ascontiguousarray(world_T_camera[:3, 3])
+        n = cfg.width * cfg.height
+        # Rays are cast at z-depth up to max_range; the image corner's ray is the longest.
+        cutoff = cfg.max_range * float(np.linalg.norm(self._rays[0]))
+        if not self._interp:
+            dist, gid, nrm = self._cast(data, p, R, np.arange(n), cutoff)
+            nrm = tuple(np.ascontiguousarray(c) for c in (nrm @ R).T)
+            cast = n
+        else:
+            dist, gid, nrm, cast = self._coarse_to_fine(data, p, R, cutoff)
+        hit = (dist > 0) & (dist <= cfg.max_range)
+        depth = np.where(hit, dist, 0.0)
+        gid = np.where(hit, gid, -1)
+        cos_inc = np.abs(nrm[0] * self._rx + nrm[1] * self._ry + nrm[2]) * self._rinv
+        H, W = cfg.height, cfg.width
+        return IdealDepth(depth.reshape(H, W), gid.reshape(H, W), cos_inc.reshape(H, W), cast)
+
+    def _coarse_to_fine(self, data, p, R, cutoff):
+        corners = self._corner_pix
+        cd, cg, cn = self._cast(data, p, R, corners, cutoff)
+        hc, wc = self._hc, self._wc
+        g = cg.reshape(hc, wc)
+        key = (cn @ _NORMAL_KEY).reshape(hc, wc)  # equal normals <=> equal keys (generic key)
+        g00, k00 = g[:-1, :-1], key[:-1, :-1]
+        uniform = (g00 == g[:-1, 1:]) & (g00 == g[1:, :-1]) & (g00 == g[1:, 1:])
+        uniform &= np.abs(k00 - key[:-1, 1:]) < 1e-7
+        uniform &= np.abs(k00 - key[1:, :-1]) < 1e-7
+        uniform &= np.abs(k00 - key[1:, 1:]) < 1e-7
+        uniform &= np.where(g00 >= 0, self._geom_planar[np.maximum(g00, 0)], True)
+        ok = uniform.ravel()[self._block] & ~self._beyond & ~self._forced_mask(data, p, R)
+        ok[corners] = False
+        need = np.flatnonzero(~ok)  # includes the corners: their values are copied back below
+        need = need[~self._is_corner[need]]
+        nd, ng, nn = self._cast(data, p, R, need, cutoff)
+
+        # Interpolate inverse depth everywhere (separably), then overwrite what was cast.
+        with np.errstate(divide="ignore"):
+            inv = np.where(cd > 0, 1.0 / np.where(cd > 0, cd, 1.0), 0.0).reshape(hc, wc)
+        rows = inv[:, self._bj] * self._wu0 + inv[:, self._bj + 1] * self._wu1
+        inv_full = (
+            rows[self._bi] * self._wv0[:, None] + rows[self._bi + 1] * self._wv1[:, None]
+        ).ravel()
+        c00 = self._c00
+        gid = cg[c00]
+        with np.errstate(divide="ignore"):
+            dist = np.where(
+                (gid >= 0) & (inv_full > 0), 1.0 / np.where(inv_full > 0, inv_full, 1.0), -1.0
+            )
+        dist[corners], gid[corners] = cd, cg
+        dist[need], gid[need] = nd, ng
+        # Normals in the camera frame, one contiguous array per axis (fast gathers).
+        cn_cam, nn_cam = (cn @ R).T, (nn @ R).T
+        nrm = []
+        for axis in range(3):
+            col = cn_cam[axis][c00]
+            col[corners] = cn_cam[axis]
+            col[need] = nn_cam[axis]
+            nrm.append(col)
+        return dist, gid, nrm, corners.size + need.size
+
+    def _cast(self, data, p, R, pix, cutoff):
+        """Cast the rays of pixels ``pix``; return z-depth (-1 = none), geom ids, world normals."""
+        d = np.empty(pix.size)
+        g = np.empty(pix.size, dtype=np.int32)
+        nrm = np.empty((pix.size, 3))
+        if pix.size:
+            rays = self._corner_rays if pix is self._corner_pix else self._rays[pix]
+            vec = np.ascontiguousarray(rays @ R.T)
+            mujoco.mj_multiRay(
+                self.model, data, p, vec.ravel(), self._geomgroup, 1, self._exclude_body,
+                g, d, nrm.ravel(), pix.size, cutoff,
+            )  # fmt: skip
+        return d, g, nrm
+
+    def _forced_mask(self, data: mujoco.MjData, p: np.ndarray, R: np.ndarray) -> np.ndarray:
+        """Pixels inside the image boxes of geoms that could hide between grid samples."""
+        cfg = self.config
+        W, H = cfg.width, cfg.height
+        mask = np.zeros((H, W), dtype=bool)
+        rects = self._rects(data, p, R, self._always_forced)
+        if self._maybe_forced.size:
+            small = self._rects(data, p, R, self._maybe_forced)
+            big = 4 * cfg.coarse_stride
+            rects = rects + [r for r in small if min(r[1] - r[0], r[3] - r[2]) < big]
+        for u0, u1, v0, v1 in rects:
+            mask[v0:v1, u0:u1] = True
+        return mask.ravel()
+
+    def _rects(self, data, p, R, geoms: np.ndarray) -> list[tuple[int, int, int, int]]:
+        """Pixel boxes [u0, u1) x [v0, v1) of the geoms' bounding boxes, near-plane clipped."""
+        if geoms.size == 0:
+            return []
+        m, k, cfg = self.model, self.intrinsics, self.config
+        aabb = m.geom_aabb[geoms]
+        local = aabb[:, None, :3] + aabb[:, None, 3:] * _SIGNS[None]  # (G, 8, 3)
+        xmat = data.geom_xmat[geoms].reshape(-1, 3, 3)
+        world = np.einsum("gij,gkj->gki", xmat, local) + data.geom_xpos[geoms][:, None, :]
+        cam = (world - p) @ R  # camera coordinates (OpenCV)
+        z = cam[..., 2]
+        a, b = cam[:, _BOX_EDGES[:, 0]], cam[:, _BOX_EDGES[:, 1]]
+        za, zb = a[..., 2], b[..., 2]
+        crosses = (za - _NEAR_CLIP_M) * (zb - _NEAR_CLIP_M) < 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(crosses, (_NEAR_CLIP_M - za) / (zb - za), 0.0)
+        clip_pts = a + t[..., None] * (b - a)
+        pts = np.concatenate([cam, clip_pts], axis=1)
+        valid = np.concatenate([z >= _NEAR_CLIP_M, crosses], axis=1)
+        zz = np.where(valid, np.maximum(pts[..., 2], _NEAR_CLIP_M), 1.0)
+        u = k.fx * pts[..., 0] / zz + k.cx
+        v = k.fy * pts[..., 1] / zz + k.cy
+        out = []
+        for i in range(geoms.size):
+            if not valid[i].any():
+                continue
+            uu, vv = u[i][valid[i]], v[i][valid[i]]
+            u0 = int(max(np.floor(uu.min()) - 1, 0))
+            u1 = int(min(np.ceil(uu.max()) + 2, cfg.width))
+            v0 = int(max(np.floor(vv.min()) - 1, 0))
+            v1 = int(min(np.ceil(vv.max()) + 2, cfg.height))
+            if u0 < u1 and v0 < v1:
+                out.append((u0, u1, v0, v1))
+        return out

@@ -1,0 +1,243 @@
+"""The ray-cast Xtion: geometry, noise statistics, range limits, dropouts, seeding."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from shapegrasp_env.sim import noise
+from shapegrasp_env.sim.object_spec import GeomSpec, ObjectSpec, add_object
+from shapegrasp_env.sim.sensor import DepthSensor, SensorConfig
+from shapegrasp_env.sim.viewpoints import look_at
+
+
+def make_scene(objects=(), plane_z: float = 0.0, plane_normal_euler=(0.0, 0.0, 0.0)):
+    """A plane and free objects [(ObjectSpec, pos, quat)], compiled and forwarded."""
+    spec = mujoco.MjSpec()
+    spec.worldbody.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[5, 5, 0.1],
+        pos=[0, 0, plane_z],
+        euler=list(plane_normal_euler),
+    )
+    for i, (obj, pos, quat) in enumerate(objects):
+        add_object(spec, obj, pos, quat, body_name=f"obj{i}")
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    return model, data
+
+
+def obj(name: str, *geoms: GeomSpec, mass: float = 0.2) -> ObjectSpec:
+    return ObjectSpec(name=name, geoms=tuple(geoms), mass=mass)
+
+
+def down_pose(height: float) -> np.ndarray:
+    """Camera ``height`` above the origin looking straight down."""
+    return look_at([0, 0, height], [0, 0, 0], up=(1, 0, 0))
+
+
+def test_plane_at_known_distance_mean_and_noise_std() -> None:
+    model, data = make_scene()
+    sensor = DepthSensor(model, SensorConfig(), camera=None)
+    frame = sensor.capture(data, np.random.default_rng(1), world_T_camera=down_pose(1.0))
+    d = frame.depth
+    assert d.dtype == np.float32 and d.shape == (240, 320)
+    valid = d > 0
+    assert valid.mean() > 0.99  # fronto-parallel plane at 1 m: everything returns
+    assert abs(float(d[valid].mean()) - 1.0) < 0.002
+    # The model's std at each pixel (incidence grows towards the image corners).
+    ideal = sensor.render_ideal(data, frame.world_T_camera)
+    np.testing.assert_allclose(ideal.depth, 1.0, atol=1e-9)  # z-depth, not range along the ray
+    theta = np.arccos(ideal.cos_incidence[valid])
+    cfg = sensor.config
+    expected = noise.expected_std(
+        cfg.noise_params, 1.0, theta, sensor.intrinsics.fx, cfg.width, cfg.baseline_m
+    )
+    measured = float(np.std(d[valid] - ideal.depth[valid]))
+    assert abs(measured / float(np.sqrt(np.mean(expected**2))) - 1.0) < 0.3
+    # The noise grows with distance as the model says (sigma at 2 m ~ 3x sigma at 1 m).
+    far = sensor.capture(data, np.random.default_rng(2), world_T_camera=down_pose(2.0)).depth
+    std_far = float(np.std(far[far > 0]))
+    expected_far = float(
+        noise.expected_std(cfg.noise_params, 2.0, 0.0, sensor.intrinsics.fx, 320, 0.075)
+    )
+    assert abs(std_far / expected_far - 1.0) < 0.3
+    assert std_far > 2.0 * measured
+
+
+def test_nothing_below_min_range_nor_beyond_max_range() -> None:
+    model, data = make_scene()
+    sensor = DepthSensor(model, SensorConfig(min_range=0.5, max_range=3.5), camera=None)
+    rng = np.random.default_rng(0)
+    assert not sensor.capture(data, rng, world_T_camera=down_pose(0.45)).depth.any()
+    near = sensor.capture(data, rng, world_T_camera=down_pose(0.52)).depth
+    assert (near > 0).mean() > 0.5
+    assert near[near > 0].min() >= 0.5
+    assert not sensor.capture(data, rng, world_T_camera=down_pose(3.8)).depth.any()
+
+
+def test_dropouts_at_grazing_angles() -> None:
+    """Camera 0.3 m over a floor, looking down 17 deg: rows near the horizon are seen grazing."""
+    model, data = make_scene()
+    sensor = DepthSensor(model, SensorConfig(max_range=10.0), camera=None)
+    pose = look_at([0, 0, 0.3], [1.0, 0, 0.0])
+    ideal = sensor.render_ideal(data, pose)
+    depth = sensor.capture(data, np.random.default_rng(0), world_T_camera=pose).depth
+    theta = np.degrees(np.arccos(ideal.cos_incidence))
+    seen = (ideal.depth > 0.6) & (ideal.depth < 9.0)
+    grazing = seen & (theta > 86.0)
+    steep = seen & (theta < 65.0)
+    assert grazing.sum() > 500 and steep.sum() > 500
+    assert (depth[grazing] > 0).mean() < 0.01
+    assert (depth[steep] > 0).mean() > 0.98
+    ramp = seen & (theta > 76.0) & (theta < 79.0)  # dropout probability ~0.4-0.6 there
+    assert 0.2 < (depth[ramp] > 0).mean() < 0.8
+
+
+def test_projector_shadow_beside_a_depth_edge() -> None:
+    """A box 0.3 m above the floor shadows the floor beside it, away from the projector."""
+    box = obj("box", GeomSpec("box", (0.1, 0.1, 0.02)))
+    model, data = make_scene([(box, (0, 0, 0.3), (1, 0, 0, 0))])
+    cfg = SensorConfig(noise_params=noise.NoiseParams(lateral_sigma_px=0.0, lateral_angle_px=0.0))
+    sensor = DepthSensor(model, cfg, camera=None)
+    pose = look_at([0, 0, 1.0], [0, 0, 0], up=(1, 0, 0))
+    ideal = sensor.render_ideal(data, pose).depth
+    depth = sensor.capture(data, np.random.default_rng(0), world_T_camera=pose).depth
+    row = 120
+    top = np.flatnonzero(np.abs(ideal[row] - 0.68) < 1e-3)  # the box's top face
+    left, right = top.min(), top.max()
+    f, b = sensor.intrinsics.fx, cfg.baseline_m
+    width = f * b * (1 / 0.68 - 1 / 1.0)  # shadow width in px (projector to the right, +x)
+    missing_left = np.flatnonzero(depth[row, :left] == 0)
+    assert abs(len(missing_left) - width) <= 2.0
+    assert missing_left.min() >= left - width - 2  # contiguous band next to the edge
+    assert (depth[row, right + 1 : right + 30] > 0).all()  # no shadow on the projector side
+
+
+def test_frames_are_geometrically_consistent() -> None:
+    """Back-projected pixels of a sphere land on the sphere's surface, in world coordinates."""
+    ball = obj("ball", GeomSpec("sphere", (0.06,)))
+    centre = np.array([0.3, -0.1, 0.06])
+    model, data = make_scene([(ball, centre, (1, 0, 0, 0))])
+    sensor = DepthSensor(model, SensorConfig(noise=False), camera=None)
+    pose = look_at([0.9, 0.3, 0.6], centre)
+    frame = sensor.capture(data, np.random.default_rng(0), world_T_camera=pose)
+    ideal = sensor.render_ideal(data, pose)
+    on_ball = ideal.geom_id == mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "obj0/g0")
+    assert on_ball.sum() > 300
+    k = frame.intrinsics
+    rays = k.pixel_rays()[on_ball]
+    pts_cam = rays * frame.depth[on_ball][:, None]
+    pts = pts_cam @ frame.world_T_camera[:3, :3].T + frame.world_T_camera[:3, 3]
+    np.testing.assert_allclose(np.linalg.norm(pts - centre, axis=1), 0.06, atol=1e-5)
+    # The centre projects near the middle of the image since the camera looks at it.
+    v, u = np.argwhere(on_ball).mean(axis=0)
+    assert abs(u - k.cx) < 3 and abs(v - k.cy) < 3
+
+
+def test_mujoco_camera_pose_is_used_by_default() -> None:
+    spec = mujoco.MjSpec()
+    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[5, 5, 0.1])
+    body = spec.worldbody.add_body(name="wrist", pos=[0, 0, 0.8])
+    body.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.03, 0.03, 0.03]
+    )  # housing around the camera
+    body.add_camera(name="wrist_depth")  # MuJoCo camera looks along -z: straight down
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    frame = DepthSensor(model, SensorConfig(noise=False)).capture(data, np.random.default_rng(0))
+    np.testing.assert_allclose(frame.world_T_camera[:3, 2], [0, 0, -1], atol=1e-12)
+    np.testing.assert_allclose(frame.depth, 0.8, atol=1e-6)  # the housing is not in the image
+    with pytest.raises(ValueError, match="no camera named"):
+        DepthSensor(model, camera="nope")
+
+
+def test_same_seed_same_image_different_seeds_differ_only_by_noise() -> None:
+    box = obj("box", GeomSpec("box", (0.05, 0.08, 0.04)))
+    can = obj("can", GeomSpec("cylinder", (0.033, 0.06)))
+    model, data = make_scene(
+        [(box, (0.0, 0.0, 0.04), (0.92, 0, 0, 0.39)), (can, (0.12, -0.1, 0.06), (1, 0, 0, 0))]
+    )
+    sensor = DepthSensor(model, camera=None)
+    pose = look_at([0.6, 0.2, 0.6], [0.05, -0.05, 0.03])
+    a = sensor.capture(data, np.random.default_rng(7), world_T_camera=pose).depth
+    b = sensor.capture(data, np.random.default_rng(7), world_T_camera=pose).depth
+    c = sensor.capture(data, np.random.default_rng(8), world_T_camera=pose).depth
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    ideal = sensor.render_ideal(data, pose)
+    edges = noise.edge_band(ideal.depth, 0.02)
+    edges = np.convolve(edges.ravel().astype(float), np.ones(5), "same").reshape(edges.shape) > 0
+    theta = np.degrees(np.arccos(ideal.cos_incidence))
+    stable = ~edges & (theta < 65)
+    both = stable & (a > 0) & (c > 0)
+    assert both.sum() > 0.9 * (stable & (ideal.depth > 0)).sum() - 1  # same pixels return
+    z = ideal.depth[both]
+    sigma = noise.expected_std(
+        sensor.config.noise_params, z, np.radians(theta[both]), sensor.intrinsics.fx, 320, 0.075
+    )
+    assert np.all(
+        np.abs(a[both] - c[both]) < 6 * sigma + 0.01 * z**2
+    )  # within noise + one quant step
+    assert np.all(np.abs(a[both] - z) < 5 * sigma + 0.01 * z**2)
+
+
+@pytest.mark.parametrize("stride", [2, 4])
+def test_coarse_to_fine_equals_casting_every_pixel(stride: int) -> None:
+    """Interpolating planar faces must not change the image, thin and small geoms included."""
+    rod = obj("rod", GeomSpec("cylinder", (0.002, 0.15)))  # ~1 px wide at 0.9 m
+    bead = obj("bead", GeomSpec("sphere", (0.003,)))
+    box = obj("box", GeomSpec("box", (0.05, 0.07, 0.03)))
+    tet = obj(
+        "tet",
+        GeomSpec("mesh", vertices=np.array([[0, 0, 0], [0.06, 0, 0], [0, 0.06, 0], [0, 0, 0.06]])),
+    )
+    model, data = make_scene(
+        [
+            (rod, (0.0, 0.1, 0.05), (0.707, 0.707, 0, 0)),
+            (bead, (-0.05, -0.05, 0.003), (1, 0, 0, 0)),
+            (box, (0.1, -0.1, 0.03), (0.95, 0.1, 0.2, 0.2)),
+            (tet, (-0.12, 0.05, 0.0), (1, 0, 0, 0)),
+        ]
+    )
+    pose = look_at([0.5, 0.5, 0.7], [0, 0, 0])
+    full = DepthSensor(model, SensorConfig(coarse_stride=1), camera=None).render_ideal(data, pose)
+    fast = DepthSensor(model, SensorConfig(coarse_stride=stride), camera=None).render_ideal(
+        data, pose
+    )
+    assert fast.rays_cast < 0.6 * full.rays_cast
+    np.testing.assert_array_equal(fast.geom_id, full.geom_id)
+    np.testing.assert_allclose(fast.depth, full.depth, atol=1e-9)
+    np.testing.assert_allclose(fast.cos_incidence, full.cos_incidence, atol=1e-9)
+
+
+def test_bad_configs_are_rejected() -> None:
+    with pytest.raises(ValueError, match="min_range"):
+        SensorConfig(min_range=2.0, max_range=1.0)
+    with pytest.raises(ValueError, match="coarse_stride"):
+        SensorConfig(coarse_stride=0)
+    with pytest.raises(ValueError, match="grazing"):
+        noise.NoiseParams(grazing_start_deg=80, grazing_full_deg=70)
+    model, data = make_scene()
+    sensor = DepthSensor(model, camera=None)
+    with pytest.raises(ValueError, match="pass world_T_camera"):
+        sensor.capture(data, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="rotation"):
+        sensor.capture(data, np.random.default_rng(0), world_T_camera=np.diag([1.0, 1.0, 2.0, 1.0]))
+
+
+def test_any_size_and_intrinsics_from_the_fov() -> None:
+    cfg = SensorConfig(width=160, height=120)
+    k = cfg.intrinsics()
+    assert (k.width, k.height) == (160, 120)
+    assert k.fx == pytest.approx(80 / math.tan(math.radians(29)))
+    model, data = make_scene()
+    frame = DepthSensor(model, cfg, camera=None).capture(
+        data, np.random.default_rng(0), down_pose(1.0)
+    )
+    assert frame.depth.shape == (120, 160)
