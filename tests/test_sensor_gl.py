@@ -1,4 +1,4 @@
-"""Ray-cast depth agrees with MuJoCo's own OpenGL depth renderer (needs MUJOCO_GL=egl or a display)."""
+"""Ray-cast depth agrees with MuJoCo's OpenGL depth renderer (needs MUJOCO_GL=egl or a display)."""
 
 from __future__ import annotations
 
