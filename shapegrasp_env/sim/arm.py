@@ -1,0 +1,272 @@
+"""PUMA 560 arm: inverse kinematics and the joint/operational-space control laws.
+
+Gravity of arm and hand is compensated by MuJoCo's body ``gravcomp`` (set by scene.py), so the
+laws here only add the feedback terms:
+
+* joint space (``move_arm_to``): PD on a minimum-jerk joint trajectory, gains scaled by the
+  joint-space inertia so all joints settle at the same rate;
+* operational space (the approach, lift and hold, as in the paper):
+  ``tau = J^T Lambda (w^2 e - 2 zeta w v)``, ``Lambda = (J M^-1 J^T)^-1``, ``e`` the 6-D pose
+  error of the palm site, ``v`` its twist; ``stiffness_scale`` lowers ``w^2`` (and the damping
+  with it) for the compliant final stage.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from shapegrasp_env.sim import physics
+
+
+@dataclass(frozen=True)
+class ArmConfig:
+    """Control rates and gains of the arm (chosen, see docs/robot.md)."""
+
+    control_hz: float = 100.0
+    """Control rate; physics runs timestep-wise in between (mj_step with nstep)."""
+    joint_freq_hz: float = 2.0
+    """Closed-loop natural frequency of the joint-space PD."""
+    task_freq_hz: float = 3.0
+    """Closed-loop natural frequency of the operational-space law at full stiffness."""
+    task_rot_freq_hz: float = 3.0
+    damping_ratio: float = 1.0
+    max_joint_speed: tuple[float, ...] = (1.5, 1.5, 1.5, 3.0, 3.0, 3.0)
+    """Peak rad/s per joint on a joint-space move (sets its duration; PUMA wrist joints are
+    about twice as fast as the major axes)."""
+    min_move_s: float = 0.6
+    settle_tol: float = 0.01
+    """rad: max joint error for a joint-space move to count as arrived."""
+    settle_timeout_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        if len(self.max_joint_speed) != 6 or min(self.max_joint_speed) <= 0:
+            raise ValueError(f"ArmConfig.max_joint_speed must be 6 positive numbers, got "
+                             f"{self.max_joint_speed}")
+        for name in ("control_hz", "joint_freq_hz", "task_freq_hz", "task_rot_freq_hz",
+                     "damping_ratio", "min_move_s", "settle_tol",
+                     "settle_timeout_s"):
+            value = getattr(self, name)
+            if not (value > 0 and math.isfinite(value)):
+                raise ValueError(f"ArmConfig.{name} must be positive, got {value}")
+
+
+def rotation_error(R_target: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """World-frame rotation vector taking ``R`` to ``R_target``."""
+    Re = R_target @ R.T
+    cos = max(-1.0, min(1.0, (np.trace(Re) - 1.0) * 0.5))
+    angle = math.acos(cos)
+    axis = np.array([Re[2, 1] - Re[1, 2], Re[0, 2] - Re[2, 0], Re[1, 0] - Re[0, 1]])
+    s = np.linalg.norm(axis)
+    if angle < 1e-9:
+        return 0.5 * axis
+    if s < 1e-9:  # angle ~ pi: axis from the symmetric part
+        sym = (Re + np.eye(3)) * 0.5
+        axis = sym[np.argmax(np.diag(sym))]
+        axis = axis / np.linalg.norm(axis)
+        return axis * angle
+    return axis / s * angle
+
+
+def pose_error(T_target: np.ndarray, pos: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """6-D error [position; rotation vector] from the current pose to ``T_target``."""
+    return np.concatenate([T_target[:3, 3] - pos, rotation_error(T_target[:3, :3], R)])
+
+
+# ---------------------------------------------------------------------------------- IK
+IK_SEEDS: tuple[tuple[float, ...], ...] = tuple(
+    (0.0, q2, q3, 0.0, q5, 0.0)
+    for q3 in (-3.0, -2.4, -3.6) for q2 in (0.8, 0.2, 1.4) for q5 in (1.2, 0.0, -1.2)
+)
+"""Fixed, deterministic IK seeds (elbow/wrist configurations that cover the workspace)."""
+
+
+def solve_ik(scene, world_T_target: np.ndarray, site: str = "palm",
+             q_ref: np.ndarray | None = None, tol_pos: float = 1e-3, tol_rot: float = 5e-3,
+             max_iter: int = 100, n_candidates: int = 3) -> np.ndarray | None:
+    """Arm joint angles putting ``site`` at ``world_T_target``, or None if unreachable.
+
+    Damped least squares from ``q_ref`` (default: the current arm configuration) and then a
+    fixed list of seeds, each iterate clipped to the joint limits. A solution from ``q_ref``
+    is returned at once; otherwise the one nearest ``q_ref`` among the first
+    ``n_candidates`` converged seeds. Deterministic (no random restarts).
+    """
+    T = np.asarray(world_T_target, dtype=float)
+    if T.shape != (4, 4) or not np.isfinite(T).all():
+        raise ValueError(f"world_T_target must be a finite 4x4 matrix, got shape {T.shape}")
+    if abs(np.linalg.det(T[:3, :3]) - 1.0) > 1e-3:
+        raise ValueError("world_T_target's rotation part is not a rotation matrix")
+    m = scene.model
+    d = _ik_data(scene)
+    site_id = m.site(site).id
+    lo, hi = scene.arm_range[:, 0] + 1e-3, scene.arm_range[:, 1] - 1e-3
+    q_ref = scene.arm_q if q_ref is None else np.asarray(q_ref, dtype=float)
+    jacp = np.zeros((3, m.nv))
+    jacr = np.zeros((3, m.nv))
+    best, best_dist = None, math.inf
+    found = 0
+    for k, seed in enumerate((q_ref, *IK_SEEDS)):
+        if (k == 1 and best is not None) or found >= n_candidates:
+            break
+        q = np.clip(np.asarray(seed, dtype=float), lo, hi)
+        for _ in range(max_iter):
+            d.qpos[scene.arm_qadr] = q
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            err = pose_error(T, d.site_xpos[site_id], d.site_xmat[site_id].reshape(3, 3))
+            if np.linalg.norm(err[:3]) < tol_pos and np.linalg.norm(err[3:]) < tol_rot:
+                found += 1
+                dist = float(np.abs(q - q_ref).sum())
+                if dist < best_dist:
+                    best, best_dist = q.copy(), dist
+                break
+            mujoco.mj_jacSite(m, d, jacp, jacr, site_id)
+            J = np.vstack([jacp[:, scene.arm_dofadr], jacr[:, scene.arm_dofadr]])
+            err[:3] = np.clip(err[:3], -0.2, 0.2)
+            err[3:] = np.clip(err[3:], -0.5, 0.5)
+            dq = J.T @ np.linalg.solve(J @ J.T + 1e-3 * np.eye(6), err)
+            q = np.clip(q + dq, lo, hi)
+    return best
+
+
+def _ik_data(scene) -> mujoco.MjData:
+    data = getattr(scene, "_ik_scratch", None)
+    if data is None:
+        data = mujoco.MjData(scene.model)
+        scene._ik_scratch = data
+    data.qpos[:] = scene.data.qpos
+    return data
+
+
+def forward_palm(scene, q: np.ndarray, site: str = "palm") -> np.ndarray:
+    """4x4 world pose of ``site`` with the arm at ``q`` (scratch data; the scene is untouched)."""
+    m, d = scene.model, _ik_data(scene)
+    d.qpos[scene.arm_qadr] = q
+    mujoco.mj_kinematics(m, d)
+    sid = m.site(site).id
+    T = np.eye(4)
+    T[:3, :3] = d.site_xmat[sid].reshape(3, 3)
+    T[:3, 3] = d.site_xpos[sid]
+    return T
+
+
+# ---------------------------------------------------------------------------------- control
+class ArmController:
+    """Writes the arm's joint torques each control step from a joint or task-space target."""
+
+    def __init__(self, scene, config: ArmConfig | None = None) -> None:
+        self.scene = scene
+        self.config = config or ArmConfig()
+        m = scene.model
+        self.nsub = max(1, round(1.0 / (self.config.control_hz * m.opt.timestep)))
+        self.dt = self.nsub * m.opt.timestep
+        self._jacp = np.zeros((3, m.nv))
+        self._jacr = np.zeros((3, m.nv))
+        self._Minv_JT = np.zeros((6, m.nv))
+        # diagonal of the CSR mass matrix data.M: last entry of each (lower-triangular) row
+        self._mdiag = (m.M_rowadr + m.M_rownnz - 1)[scene.arm_dofadr]
+        self.mode = "joint"
+        self.q_d = scene.arm_q
+        self.qd_d = np.zeros(6)
+        self.T_d = scene.palm_pose()
+        self.stiffness_scale = 1.0
+
+    def hold_joints(self, q_d: np.ndarray, qd_d: np.ndarray | None = None) -> None:
+        self.mode = "joint"
+        self.q_d = np.asarray(q_d, dtype=float)
+        self.qd_d = np.zeros(6) if qd_d is None else np.asarray(qd_d, dtype=float)
+
+    def hold_pose(self, T_d: np.ndarray, stiffness_scale: float = 1.0) -> None:
+        self.mode = "task"
+        self.T_d = np.asarray(T_d, dtype=float)
+        self.stiffness_scale = float(stiffness_scale)
+
+    def update(self) -> None:
+        """Compute and write the arm torques for the current state and target."""
+        s, m, d = self.scene, self.scene.model, self.scene.data
+        cfg = self.config
+        q = d.qpos[s.arm_qadr]
+        qd = d.qvel[s.arm_dofadr]
+        if self.mode == "joint":
+            w = 2.0 * math.pi * cfg.joint_freq_hz
+            Mdiag = d.M[self._mdiag]
+            tau = Mdiag * (w * w * (self.q_d - q) + 2.0 * cfg.damping_ratio * w * (self.qd_d - qd))
+        else:
+            mujoco.mj_jacSite(m, d, self._jacp, self._jacr, s.palm_site)
+            J = np.vstack([self._jacp, self._jacr])
+            mujoco.mj_solveM(m, d, self._Minv_JT, J)
+            A = J @ self._Minv_JT.T
+            Lam = np.linalg.inv(A + 1e-6 * np.eye(6))
+            e = pose_error(self.T_d, d.site_xpos[s.palm_site],
+                           d.site_xmat[s.palm_site].reshape(3, 3))
+            v = J @ d.qvel
+            k = self.stiffness_scale
+            wp = 2.0 * math.pi * cfg.task_freq_hz
+            wr = 2.0 * math.pi * cfg.task_rot_freq_hz
+            kp = np.array([wp * wp] * 3 + [wr * wr] * 3) * k
+            kd = 2.0 * cfg.damping_ratio * np.sqrt(kp)
+            F = Lam @ (kp * e - kd * v)
+            tau = (J.T @ F)[s.arm_dofadr]
+        d.ctrl[s.arm_act] = tau
+
+
+def min_jerk(s: float) -> tuple[float, float]:
+    """Minimum-jerk profile value and its derivative (per unit duration) at phase ``s``."""
+    s = min(max(s, 0.0), 1.0)
+    return 10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4
+
+
+def run_control(scene, arm: ArmController, duration: float,
+                each_step: Callable[[], bool | None] | None = None) -> bool:
+    """Run control + physics for ``duration`` s; ``each_step`` (after each period) may stop the
+    loop early by returning True, in which case True is returned."""
+    n = max(1, math.ceil(duration / arm.dt - 1e-9))
+    m, d = scene.model, scene.data
+    for _ in range(n):
+        if each_step is not None and each_step():
+            return True
+        arm.update()
+        physics.step(m, d, arm.nsub)
+    return False
+
+
+def move_arm_to(scene, q_target: np.ndarray, arm: ArmController | None = None,
+                hand=None, duration: float | None = None) -> bool:
+    """Move the arm physically to ``q_target`` along a minimum-jerk joint path.
+
+    ``hand`` (a HandController) is updated on the way. Returns False if the arm did not
+    settle within ``settle_tol`` of the target (e.g. it was blocked by a collision).
+    """
+    q_target = np.asarray(q_target, dtype=float)
+    if q_target.shape != (6,) or not np.isfinite(q_target).all():
+        raise ValueError(f"q_target must be 6 finite joint angles, got {q_target}")
+    arm = arm or ArmController(scene)
+    cfg = arm.config
+    q0 = scene.arm_q
+    # min-jerk peak speed is 1.875 * distance / duration
+    span = float((np.abs(q_target - q0) / np.asarray(cfg.max_joint_speed)).max())
+    T = duration if duration is not None else max(cfg.min_move_s, 1.875 * span)
+    t0 = scene.data.time
+
+    def follow() -> None:
+        s = (scene.data.time - t0) / T
+        p, v = min_jerk(s)
+        arm.hold_joints(q0 + p * (q_target - q0), (q_target - q0) * v / T)
+        if hand is not None:
+            hand.update(arm.dt)
+
+    run_control(scene, arm, T, follow)
+    arm.hold_joints(q_target)
+
+    def settled() -> bool:
+        if hand is not None:
+            hand.update(arm.dt)
+        d = scene.data
+        return bool(np.abs(d.qpos[scene.arm_qadr] - q_target).max() < cfg.settle_tol
+                    and np.abs(d.qvel[scene.arm_dofadr]).max() < 0.05)
+
+    return run_control(scene, arm, cfg.settle_timeout_s, settled)

@@ -1,0 +1,221 @@
+"""Barrett BH8-262 control: preshapes, closing to stall, and the TorqueSwitch breakaway.
+
+Each finger has one motor that drives its inner and outer joint through the TorqueSwitch. The
+model has a position servo per joint (``bh8_262.xml``) whose force limit is the torque the
+motor/worm can give; ``HandController`` is the motor and clutch:
+
+* **engaged** (clutch holds): the motor angle ``m`` advances at ``close_speed``; the inner
+  servo tracks ``m`` and the outer servo ``coupling * m``. The inner servo's force is the
+  torque the contacts oppose to the inner link (plus the tiny free-motion load), so physics
+  decides when it exceeds ``breakaway_torque``;
+* **broken away**: the inner target is frozen where it was (worm drive, not backdrivable: the
+  servo holds it with the worm's force limit) and only the outer target keeps advancing;
+* **stalled**: the joint the motor drives cannot follow its target any more (tracking error
+  beyond what the saturated servo can give): the motor stops and keeps its stall torque;
+* **at limit**: the driven joint reached its range without being blocked.
+
+Premature breakaway (paper, sec. VI) appears when ``breakaway_torque`` is lowered below the
+free-motion load: the inner link stops with no contact.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+from typing import Literal
+
+import mujoco
+import numpy as np
+
+Preshape = Literal["spherical", "cylindrical"]
+FINGERS = ("f1", "f2", "f3")
+
+
+@dataclass(frozen=True)
+class HandConfig:
+    """TorqueSwitch and motion parameters of the hand (defaults: hardware.md)."""
+
+    breakaway_torque: float = 0.4
+    """Inner-link torque (N m) at which the clutch slips. Not published; chosen so that ~10 N at
+    the middle of the inner link breaks away while the free-motion load (~0.05 N m) does not."""
+    close_speed: float = 2.44
+    """Motor speed in inner-joint rad/s: 140 deg in ~1.0 s (hardware.md, unverified)."""
+    outer_speed: float = 2.44
+    """Outer-joint rad/s after breakaway (motor speed through the outer gear train)."""
+    coupling: float = 1.0 / 3.0
+    """Outer/inner ratio while the clutch holds (Barrett wiki; GraspIt d1*0.333)."""
+    speed_ramp_s: float = 0.1
+    """Time for the motor to reach full speed (keeps the start-up load below breakaway)."""
+    stall_margin: float = 1.1
+    """Stall when the driven joint lags its target by this factor times force_limit / kp."""
+    spread_time_s: float = 0.5
+    """Full 180 deg spread time (hardware.md, unverified)."""
+    spherical_spread: float = math.radians(60.0)
+    """Spread of the spherical preshape: fingers ~120 deg apart (hardware.md)."""
+    cylindrical_spread: float = 0.0
+    close_timeout_s: float = 2.5
+
+    def __post_init__(self) -> None:
+        for name in ("breakaway_torque", "close_speed", "outer_speed", "coupling",
+                     "spread_time_s", "close_timeout_s"):
+            value = getattr(self, name)
+            if not (value > 0 and math.isfinite(value)):
+                raise ValueError(f"HandConfig.{name} must be positive, got {value}")
+        if self.stall_margin <= 1.0:
+            raise ValueError(f"HandConfig.stall_margin must exceed 1, got {self.stall_margin}")
+
+
+class FingerState(str, Enum):
+    OPEN = "open"
+    ENGAGED = "engaged"
+    BROKEN = "broken_away"
+    STALLED = "stalled"
+    AT_LIMIT = "at_limit"
+
+
+@dataclass
+class _Finger:
+    """Ids and state of one finger (mutable: the controller's own bookkeeping)."""
+
+    inner_act: int
+    outer_act: int
+    inner_qadr: int
+    outer_qadr: int
+    inner_max: float
+    outer_max: float
+    state: FingerState = FingerState.OPEN
+    motor: float = 0.0
+    inner_target: float = 0.0
+    outer_target: float = 0.0
+    breakaway_time: float | None = None
+    stop_time: float | None = None
+
+
+class HandController:
+    """The motor + TorqueSwitch of each finger and the spread motor, run at the control rate."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, config: HandConfig) -> None:
+        self.model, self.data, self.config = model, data, config
+        self.spread_act = model.actuator("spread").id
+        self.fingers: dict[str, _Finger] = {}
+        for f in FINGERS:
+            inner_j, outer_j = model.joint(f"{f}_inner"), model.joint(f"{f}_outer")
+            self.fingers[f] = _Finger(
+                inner_act=model.actuator(f"{f}_inner").id,
+                outer_act=model.actuator(f"{f}_outer").id,
+                inner_qadr=int(inner_j.qposadr[0]),
+                outer_qadr=int(outer_j.qposadr[0]),
+                inner_max=float(inner_j.range[1]),
+                outer_max=float(outer_j.range[1]),
+            )
+        # lag beyond which a saturated servo can no longer follow: stall (per joint)
+        def stall_lag(act: int) -> float:
+            kp = float(model.actuator_gainprm[act, 0])
+            return config.stall_margin * float(model.actuator_forcerange[act, 1]) / kp
+
+        self._inner_stall_lag = stall_lag(self.fingers["f1"].inner_act)
+        self._outer_stall_lag = stall_lag(self.fingers["f1"].outer_act)
+        self.spread_target = 0.0
+        self._spread_goal = 0.0
+        self._close_start: float | None = None
+        self.open()
+
+    # ------------------------------------------------------------------ commands
+    def open(self) -> None:
+        """Fingers open (joint zero), clutches re-engaged (the Barrett resets them on opening)."""
+        for f in self.fingers.values():
+            f.state = FingerState.OPEN
+            f.motor = f.inner_target = f.outer_target = 0.0
+            f.breakaway_time = f.stop_time = None
+        self._close_start = None
+        self._write()
+
+    def preshape(self, kind: Preshape) -> None:
+        """Start moving the spread to the preshape (``spherical`` or ``cylindrical``)."""
+        if kind == "spherical":
+            self._spread_goal = self.config.spherical_spread
+        elif kind == "cylindrical":
+            self._spread_goal = self.config.cylindrical_spread
+        else:
+            raise ValueError(f"preshape must be 'spherical' or 'cylindrical', got {kind!r}")
+
+    def start_close(self) -> None:
+        """Begin closing all fingers until each one stalls or reaches its limit."""
+        self._close_start = self.data.time
+        for f in self.fingers.values():
+            f.state = FingerState.ENGAGED
+            f.motor = f.inner_target = self.data.qpos[f.inner_qadr]
+            f.outer_target = self.data.qpos[f.outer_qadr]
+
+    # ------------------------------------------------------------------ queries
+    @property
+    def spread_done(self) -> bool:
+        return self.spread_target == self._spread_goal and abs(
+            self.data.qpos[self.model.jnt_qposadr[self.model.actuator_trnid[self.spread_act, 0]]]
+            - self._spread_goal
+        ) < math.radians(2.0)
+
+    @property
+    def closed(self) -> bool:
+        """True once every finger has stopped (stall or limit) or the close timed out."""
+        if self._close_start is None:
+            return False
+        if self.data.time - self._close_start > self.config.close_timeout_s:
+            return True
+        return all(f.state in (FingerState.STALLED, FingerState.AT_LIMIT) for f in self.fingers.values())
+
+    def states(self) -> dict[str, str]:
+        return {name: f.state.value for name, f in self.fingers.items()}
+
+    # ------------------------------------------------------------------ control step
+    def update(self, dt: float) -> None:
+        """Advance the motors by one control period ``dt`` and write the servo targets."""
+        cfg, d = self.config, self.data
+        step = math.pi / cfg.spread_time_s * dt
+        delta = self._spread_goal - self.spread_target
+        self.spread_target += max(-step, min(step, delta))
+        if self._close_start is not None:
+            ramp = min(1.0, (d.time - self._close_start) / cfg.speed_ramp_s)
+            force = d.actuator_force
+            for f in self.fingers.values():
+                if f.state == FingerState.ENGAGED:
+                    if force[f.inner_act] >= cfg.breakaway_torque:
+                        f.state = FingerState.BROKEN  # clutch slips; worm holds the inner link
+                        f.breakaway_time = d.time
+                    elif f.motor - d.qpos[f.inner_qadr] > self._inner_stall_lag or (
+                        f.outer_target - d.qpos[f.outer_qadr] > self._outer_stall_lag
+                    ):
+                        self._stop(f, FingerState.STALLED)
+                    else:
+                        # the motor may run past the inner range: the joint limit then blocks
+                        # the inner link like a contact and the clutch breaks away on it
+                        f.motor = min(f.motor + cfg.close_speed * ramp * dt, f.inner_max + 0.2)
+                        f.inner_target = f.motor
+                        f.outer_target = min(f.motor * cfg.coupling, f.outer_max)
+                if f.state == FingerState.BROKEN:
+                    if f.outer_target - d.qpos[f.outer_qadr] > self._outer_stall_lag:
+                        self._stop(f, FingerState.STALLED)
+                    else:
+                        f.outer_target = min(f.outer_target + cfg.outer_speed * dt, f.outer_max)
+                        if f.outer_target >= f.outer_max:
+                            self._stop(f, FingerState.AT_LIMIT)
+        self._write()
+
+    def _stop(self, f: _Finger, state: FingerState) -> None:
+        f.state = state
+        f.stop_time = self.data.time
+
+    def _write(self) -> None:
+        ctrl = self.data.ctrl
+        ctrl[self.spread_act] = self.spread_target
+        for f in self.fingers.values():
+            ctrl[f.inner_act] = f.inner_target
+            ctrl[f.outer_act] = f.outer_target
+
+
+def finger_joint_positions(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    """(3, 2) inner/outer joint angles of fingers 1-3, for logging trajectories."""
+    return np.array(
+        [[data.qpos[model.joint(f"{f}_{p}").qposadr[0]] for p in ("inner", "outer")] for f in FINGERS]
+    )

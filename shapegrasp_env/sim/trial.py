@@ -1,0 +1,298 @@
+"""The grasp trial of the paper (sec. V), decided by physics.
+
+From a pre-grasp (``world_T_hand``: the pose of the ``palm`` site when closing starts) and a
+preshape: IK for the pre-grasp and for the intermediate pose ``approach_offset`` back along the
+approach axis (hand +z); a joint-space move to the intermediate pose (the hand preshapes on the
+way); an operational-space approach to the pre-grasp whose final stage has all gains lowered
+(compliant); closing until every finger stalls; a 30 cm lift and a 10 s hold under the same
+operational-space law. Only contacts and friction hold the object.
+
+Failure reasons: ``unreachable`` (no IK solution within joint limits for the pre-grasp or the
+intermediate pose), ``collision`` (before closing, the arm was blocked on its way to the
+intermediate pose, or the palm ended farther than the tolerances from the pre-grasp while
+touching something), ``no_contact`` (after closing no hand geom touches the object),
+``slipped`` (hand contact lost during the lift, or the object did not rise with the hand),
+``dropped`` (lost during the hold), ``sim_error`` (a MuJoCo warning or non-finite state).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from shapegrasp_env.sim import arm as arm_mod
+from shapegrasp_env.sim.arm import ArmConfig, ArmController, min_jerk, run_control, solve_ik
+from shapegrasp_env.sim.hand import FINGERS, HandController, finger_joint_positions
+from shapegrasp_env.sim.physics import SimulationError
+
+REASONS = ("unreachable", "collision", "no_contact", "slipped", "dropped", "sim_error")
+
+
+@dataclass(frozen=True)
+class TrialConfig:
+    """Grasp-trial protocol (paper sec. V) and its thresholds."""
+
+    approach_offset: float = 0.10
+    """Intermediate pose distance behind the pre-grasp along the approach axis (paper: 10 cm)."""
+    lift_height: float = 0.30
+    """Lift distance (paper: 30 cm)."""
+    hold_s: float = 10.0
+    """Hold time after the lift (paper: 10 s)."""
+    approach_s: float = 1.0
+    compliant_fraction: float = 0.4
+    """Final fraction of the approach path run with lowered gains."""
+    compliant_scale: float = 0.1
+    """Stiffness factor of the compliant stage (all six directions)."""
+    settle_s: float = 0.2
+    via_offsets: tuple[tuple[float, float], ...] = ((0.10, 0.0), (0.0, 0.10), (0.05, 0.05))
+    """(back along the approach, up) offsets of the via pose from the intermediate pose, tried
+    in order; the joint-space move ends there and a straight line leads to the intermediate."""
+    via_s: float = 0.5
+    lift_s: float = 1.5
+    collision_pos_tol: float = 0.025
+    """m: palm farther than this from the pre-grasp after the approach (while touching) = collision."""
+    collision_rot_tol: float = 0.25
+    """rad: same for orientation."""
+    lift_success_fraction: float = 0.8
+    """The object must end at least this fraction of lift_height above its start."""
+    lost_contact_s: float = 0.25
+    """No hand-object contact for this long = object lost."""
+    check_hz: float = 20.0
+    record: bool = False
+    """Keep joint trajectories in ``details["trajectory"]`` (for tests and plots)."""
+    arm: ArmConfig = field(default_factory=ArmConfig)
+
+    def __post_init__(self) -> None:
+        for name in ("approach_offset", "lift_height", "approach_s", "lift_s", "collision_pos_tol",
+                     "collision_rot_tol", "lost_contact_s", "check_hz"):
+            value = getattr(self, name)
+            if not (value > 0 and math.isfinite(value)):
+                raise ValueError(f"TrialConfig.{name} must be positive, got {value}")
+        if self.hold_s < 0 or self.settle_s < 0:
+            raise ValueError("TrialConfig.hold_s and settle_s must be >= 0")
+        for name in ("compliant_fraction", "compliant_scale", "lift_success_fraction"):
+            if not (0.0 < getattr(self, name) <= 1.0):
+                raise ValueError(f"TrialConfig.{name} must be in (0, 1], got {getattr(self, name)}")
+
+
+@dataclass(frozen=True)
+class TrialOutcome:
+    """Result of one grasp trial; ``reason`` is None on success, else one of ``REASONS``."""
+
+    success: bool
+    reason: str | None
+    lift_height: float
+    """How far the object rose above its start (m; 0 if no object)."""
+    sim_time: float
+    wall_time: float
+    object_body: str | None
+    details: dict[str, Any]
+
+
+class _Abort(Exception):
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
+
+def run_grasp_trial(scene, world_T_hand: np.ndarray, preshape: Literal["spherical", "cylindrical"],
+                    config: TrialConfig | None = None, object_body: str | None = None) -> TrialOutcome:
+    """Run one physical grasp trial from the scene's current state (see module docstring).
+
+    ``object_body`` is the object to grasp; default: the object nearest the pre-grasp.
+    """
+    config = config or TrialConfig()
+    T_pg = np.asarray(world_T_hand, dtype=float)
+    if T_pg.shape != (4, 4) or not np.isfinite(T_pg).all():
+        raise ValueError(f"world_T_hand must be a finite 4x4 matrix, got shape {T_pg.shape}")
+    if preshape not in ("spherical", "cylindrical"):
+        raise ValueError(f"preshape must be 'spherical' or 'cylindrical', got {preshape!r}")
+    if object_body is None and scene.object_bodies:
+        object_body = min(scene.object_bodies,
+                          key=lambda b: float(np.linalg.norm(scene.object_pos(b) - T_pg[:3, 3])))
+    elif object_body is not None and object_body not in scene.object_bodies:
+        raise ValueError(f"object_body {object_body!r} is not in the scene: {scene.object_bodies}")
+
+    wall0, sim0 = time.perf_counter(), scene.data.time
+    details: dict[str, Any] = {"preshape": preshape}
+    z0 = float(scene.object_pos(object_body)[2]) if object_body else 0.0
+    reason: str | None = None
+    try:
+        _trial(scene, T_pg, preshape, config, object_body, details)
+    except _Abort as abort:
+        reason = abort.reason
+    except SimulationError as exc:
+        reason = "sim_error"
+        details["error"] = str(exc)
+    rise = float(scene.object_pos(object_body)[2]) - z0 if object_body else 0.0
+    return TrialOutcome(
+        success=reason is None,
+        reason=reason,
+        lift_height=rise,
+        sim_time=scene.data.time - sim0,
+        wall_time=time.perf_counter() - wall0,
+        object_body=object_body,
+        details=details,
+    )
+
+
+def _trial(scene, T_pg: np.ndarray, preshape: str, config: TrialConfig, obj: str | None,
+           details: dict[str, Any]) -> None:
+    d = scene.data
+    approach = T_pg[:3, 2] / np.linalg.norm(T_pg[:3, 2])
+    T_int = T_pg.copy()
+    T_int[:3, 3] = T_pg[:3, 3] - config.approach_offset * approach
+
+    q_pg = solve_ik(scene, T_pg)
+    q_int = solve_ik(scene, T_int, q_ref=q_pg) if q_pg is not None else None
+    if q_pg is None or q_int is None:
+        details["unreachable"] = "pre-grasp" if q_pg is None else "intermediate"
+        raise _Abort("unreachable")
+
+    arm = ArmController(scene, config.arm)
+    hand = HandController(scene.model, d, scene.config.hand)
+    hand.open()
+    hand.preshape(preshape)  # fingers are open; the spread moves in free space on the way
+    # joint-space move to a via pose clear of the object (farther back along the approach, or
+    # above), then a straight operational-space line to the intermediate pose
+    q_via, T_via = None, None
+    for back, up in config.via_offsets:
+        T_via = T_int.copy()
+        T_via[:3, 3] += -back * approach + np.array([0.0, 0.0, up])
+        q_via = solve_ik(scene, T_via, q_ref=q_int)
+        if q_via is not None:
+            break
+    if not arm_mod.move_arm_to(scene, q_int if q_via is None else q_via, arm=arm, hand=hand):
+        details["blocked_at"] = "via"
+        raise _Abort("collision")
+    if q_via is not None:
+        _line(scene, arm, hand, T_int, config.via_s, 1.0)
+        run_control(scene, arm, config.settle_s, lambda: hand.update(arm.dt))
+    details["t_intermediate"] = d.time
+    if obj is not None:
+        details["object_pos_intermediate"] = scene.object_pos(obj).tolist()
+
+    # --- operational-space approach, compliant in its final stage
+    _line(scene, arm, hand, T_pg, config.approach_s, config.compliant_scale,
+          config.compliant_fraction)
+    arm.hold_pose(T_pg, config.compliant_scale)
+    run_control(scene, arm, config.settle_s, lambda: hand.update(arm.dt))
+    palm = scene.palm_pose()
+    pos_err = float(np.linalg.norm(palm[:3, 3] - T_pg[:3, 3]))
+    rot_err = float(np.linalg.norm(arm_mod.rotation_error(T_pg[:3, :3], palm[:3, :3])))
+    touching = _robot_touching(scene)
+    details.update(approach_pos_error=pos_err, approach_rot_error=rot_err, touching=touching)
+    if obj is not None:
+        details["object_pos_pregrasp"] = scene.object_pos(obj).tolist()
+    if (pos_err > config.collision_pos_tol or rot_err > config.collision_rot_tol) and touching:
+        raise _Abort("collision")
+
+    # --- close until stall, the arm compliant at the pre-grasp
+    traj: dict[str, list] = {"t": [], "q": [], "state": []}
+
+    def close_step() -> bool:
+        hand.update(arm.dt)
+        if config.record:
+            traj["t"].append(d.time)
+            traj["q"].append(finger_joint_positions(scene.model, d))
+            traj["state"].append(hand.states())
+        return hand.closed
+
+    hand.start_close()
+    t_close = d.time
+    run_control(scene, arm, scene.config.hand.close_timeout_s + 0.1, close_step)
+    details["close_s"] = d.time - t_close
+    details["finger_states"] = hand.states()
+    details["breakaway_s"] = {f: (None if hand.fingers[f].breakaway_time is None
+                                  else hand.fingers[f].breakaway_time - t_close) for f in FINGERS}
+    if config.record:
+        details["trajectory"] = {"t": np.array(traj["t"]) - t_close, "q": np.array(traj["q"]),
+                                 "state": traj["state"]}
+    if obj is None or scene.hand_object_contacts(obj) == 0:
+        raise _Abort("no_contact")
+    details["contacts_closed"] = scene.hand_object_contacts(obj)
+
+    # --- lift and hold under the operational-space law at full stiffness
+    z_start = float(scene.object_pos(obj)[2])
+    T_lift0 = scene.palm_pose()
+    T_lift0[:3, :3] = T_pg[:3, :3]
+    lift = T_lift0.copy()
+    t_lift = d.time
+    check_every = max(1, round(1.0 / (config.check_hz * arm.dt)))
+    watch = _ContactWatch(scene, obj, config.lost_contact_s, check_every)
+
+    def lift_step() -> bool:
+        s = (d.time - t_lift) / config.lift_s
+        lift[2, 3] = T_lift0[2, 3] + min_jerk(s)[0] * config.lift_height
+        arm.hold_pose(lift, 1.0)
+        hand.update(arm.dt)
+        return watch.lost()
+
+    if run_control(scene, arm, config.lift_s + config.settle_s, lift_step):
+        raise _Abort("slipped")
+    rise = float(scene.object_pos(obj)[2]) - z_start
+    details["rise_after_lift"] = rise
+    if rise < config.lift_success_fraction * config.lift_height:
+        raise _Abort("slipped")
+
+    def hold_step() -> bool:
+        hand.update(arm.dt)
+        return watch.lost()
+
+    if run_control(scene, arm, config.hold_s, hold_step):
+        details["dropped_after_s"] = d.time - t_lift - config.lift_s - config.settle_s
+        raise _Abort("dropped")
+    rise = float(scene.object_pos(obj)[2]) - z_start
+    details["rise_after_hold"] = rise
+    details["contacts_end"] = scene.hand_object_contacts(obj)
+    if rise < config.lift_success_fraction * config.lift_height or details["contacts_end"] == 0:
+        raise _Abort("dropped")
+
+
+def _line(scene, arm: ArmController, hand: HandController, T_goal: np.ndarray, duration: float,
+          final_scale: float, final_fraction: float = 0.0) -> None:
+    """Palm along a straight minimum-jerk line to ``T_goal`` (orientation held at the goal's)
+    under the operational-space law; the last ``final_fraction`` with stiffness ``final_scale``."""
+    d = scene.data
+    p0, p1 = d.site_xpos[scene.palm_site].copy(), T_goal[:3, 3]
+    t0 = d.time
+    target = T_goal.copy()
+
+    def step() -> None:
+        s = (d.time - t0) / duration
+        target[:3, 3] = p0 + min_jerk(s)[0] * (p1 - p0)
+        arm.hold_pose(target, final_scale if s >= 1.0 - final_fraction else 1.0)
+        hand.update(arm.dt)
+
+    run_control(scene, arm, duration, step)
+
+
+class _ContactWatch:
+    """Flags an object as lost after ``lost_s`` without any hand contact (checked at a low rate)."""
+
+    def __init__(self, scene, obj: str, lost_s: float, every: int) -> None:
+        self.scene, self.obj, self.lost_s, self.every = scene, obj, lost_s, every
+        self.k = 0
+        self.last_contact = scene.data.time
+
+    def lost(self) -> bool:
+        self.k += 1
+        if self.k % self.every:
+            return False
+        t = self.scene.data.time
+        if self.scene.hand_object_contacts(self.obj) > 0:
+            self.last_contact = t
+        return t - self.last_contact > self.lost_s
+
+
+def _robot_touching(scene) -> bool:
+    """Whether any robot geom is in contact with anything."""
+    d = scene.data
+    n = d.ncon
+    if n == 0:
+        return False
+    return bool(np.isin(d.contact.geom[:n], scene.robot_geoms).any())
