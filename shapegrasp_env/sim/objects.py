@@ -18,6 +18,7 @@ from dataclasses import dataclass, replace
 from functools import cache
 
 import numpy as np
+from scipy.spatial import ConvexHull
 
 from shapegrasp_env.sim.object_spec import GeomSpec, ObjectSpec
 
@@ -134,8 +135,15 @@ _DIRECTIONS = _DIRECTIONS[_DIRECTIONS[:, 2] >= 0]  # widths are symmetric in +-d
 
 
 def graspable_size(obj: ObjectSpec) -> GraspableSize:
-    """Smallest and largest width of the object's convex hull (over ~1000 directions)."""
-    proj = object_points(obj) @ _DIRECTIONS.T
+    """Smallest and largest width of the object's convex hull.
+
+    Widths are measured along ~1000 spread directions plus every hull face normal (a convex
+    polytope's smallest width is usually attained normal to a face), so boxes and prisms are
+    exact and curved shapes within about a percent.
+    """
+    pts = object_points(obj)
+    dirs = np.vstack([_DIRECTIONS, ConvexHull(pts).equations[:, :3]])
+    proj = pts @ dirs.T
     widths = proj.max(axis=0) - proj.min(axis=0)
     return GraspableSize(min_width=float(widths.min()), max_extent=float(widths.max()))
 
