@@ -1,0 +1,215 @@
+"""The paper's four shape descriptors on the segment soup (camera frame).
+
+Sphere and cylinder: RANSAC fit with bounded radius; goodness = inlier ratio x visibility
+(segment size / expected image size of the hypothesised primitive). Box and disk: RANSAC
+plane, the inliers (grown back over the rim the curvature test ate) projected onto it,
+minimum-area rectangle / minimum enclosing circle; goodness = inlier ratio x rectangularity
+/ circularity (convex-hull area over rectangle / circle area).
+
+One addition to the paper, the ``evidence`` term: with the paper's deliberately large inlier
+threshold a flat face also fits a large sphere or cylinder, and a gently curved surface a
+plane. Each descriptor therefore also compares its robust residual with that of the
+competing geometry (a plane for sphere and cylinder, the better curved fit for box and disk)
+and is discounted when the other explains the points as well.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import binary_dilation
+
+from shapegrasp_env.perception.camera import CameraIntrinsics
+from shapegrasp_env.perception.config import PerceptionConfig
+from shapegrasp_env.perception.fitting import BatchFit, fit_cylinders, fit_planes, fit_spheres
+from shapegrasp_env.perception.geometry2d import convex_hull, min_area_rectangle, min_enclosing_circle
+from shapegrasp_env.perception.normals import SurfaceImage
+from shapegrasp_env.perception.primitives import (
+    BoxPrimitive,
+    CylinderPrimitive,
+    DiskPrimitive,
+    FitQuality,
+    Primitive,
+    SpherePrimitive,
+)
+from shapegrasp_env.perception.segmentation import Segment
+
+
+@dataclass(frozen=True)
+class Hypothesis:
+    """A fitted primitive (camera frame) with its goodness and the segment it came from."""
+
+    primitive: Primitive
+    quality: FitQuality
+    segment: Segment
+
+
+def _ramp(x: np.ndarray, zero: float, one: float) -> np.ndarray:
+    return np.clip((x - zero) / (one - zero), 0.0, 1.0)
+
+
+def describe(surface: SurfaceImage, segments: list[Segment], intrinsics: CameraIntrinsics,
+             config: PerceptionConfig, rng: np.random.Generator, window_px: int) -> list[Hypothesis]:
+    """All descriptor hypotheses of all segments of one frame."""
+    if not segments:
+        return []
+    flat_pts = surface.points.reshape(-1, 3)
+    flat_n = surface.normals.reshape(-1, 3)
+    M = config.segmentation.max_points
+    # drop segments too large for any descriptor (cheap bounding-box test on a subsample)
+    kept = []
+    for seg in segments:
+        probe = flat_pts[seg.pixels[:: max(1, len(seg.pixels) // 64)]]
+        if np.linalg.norm(probe.max(axis=0) - probe.min(axis=0)) <= config.segmentation.max_extent:
+            kept.append(seg)
+    if not kept:
+        return []
+    sizes = np.array([len(s.pixels) for s in kept])
+    pick = (rng.random((len(kept), M)) * sizes[:, None]).astype(np.int64)
+    idx = np.stack([kept[i].pixels[pick[i]] for i in range(len(kept))])
+    P = flat_pts[idx].astype(np.float64)
+    N = flat_n[idx].astype(np.float64)
+
+    rc = config.ransac
+    tau, cos_t = rc.inlier_distance, float(np.cos(np.radians(rc.inlier_angle_deg)))
+    sph = cyl = None
+    if config.sphere.enabled:
+        sph = fit_spheres(P, N, rng, rc.iterations, tau, cos_t, config.sphere.min_radius,
+                          config.sphere.max_radius)
+    if config.cylinder.enabled:
+        cyl = fit_cylinders(P, N, rng, rc.iterations, tau, cos_t, config.cylinder.min_radius,
+                            config.cylinder.max_radius)
+    pla = fit_planes(P, N, rng, rc.iterations, tau, cos_t)
+
+    big = np.full(len(kept), np.inf)
+    plane_cost = np.where(pla.ok, pla.cost, tau * tau)
+    sph_cost = np.where(sph.ok, sph.cost, np.inf) if sph is not None else big
+    cyl_cost = np.where(cyl.ok, cyl.cost, np.inf) if cyl is not None else big
+    curved_cost = np.minimum(sph_cost, cyl_cost)
+    zero, one = rc.evidence_ratio_none, rc.evidence_ratio_full
+
+    def curved_evidence(cost: np.ndarray) -> np.ndarray:
+        return _ramp(cost / np.maximum(plane_cost, 1e-18), zero, one)
+
+    plane_evidence = _ramp(np.where(np.isfinite(curved_cost), curved_cost, plane_cost)
+                           / np.maximum(plane_cost, 1e-18), one, zero)
+    f2 = intrinsics.fx * intrinsics.fy
+    out: list[Hypothesis] = []
+    for i, seg in enumerate(kept):
+        n_px = len(seg.pixels)
+
+        def quality(fit: BatchFit, vis: float, shape: float, ev: float) -> FitQuality:
+            v = float(np.clip(vis / rc.visibility_full, 0.0, 1.0))
+            score = float(fit.inlier_ratio[i]) * v * shape * ev
+            return FitQuality(inlier_ratio=float(fit.inlier_ratio[i]), visibility=float(vis),
+                              shape_ratio=shape, evidence=ev, score=score,
+                              segment_id=seg.segment_id, threshold_set=seg.threshold_set,
+                              n_pixels=n_px)
+
+        if sph is not None and sph.ok[i] and sph.inlier_ratio[i] >= rc.min_inlier_ratio:
+            c, r = sph.params["center"][i], float(sph.params["radius"][i])
+            if config.sphere.min_radius <= r <= config.sphere.max_radius and c[2] > 0:
+                expected = np.pi * r * r * f2 / (c[2] * c[2])
+                q = quality(sph, n_px / expected, 1.0, float(curved_evidence(sph_cost)[i]))
+                out.append(Hypothesis(SpherePrimitive(center=c.copy(), radius=r), q, seg))
+        if cyl is not None and cyl.ok[i] and cyl.inlier_ratio[i] >= rc.min_inlier_ratio:
+            c, u = cyl.params["center"][i], cyl.params["axis"][i]
+            r, h = float(cyl.params["radius"][i]), float(cyl.params["height"][i])
+            cc = config.cylinder
+            if cc.min_radius <= r <= cc.max_radius and cc.min_height <= h <= cc.max_height and c[2] > 0:
+                view = c / np.linalg.norm(c)
+                sin_a = float(np.sqrt(max(0.0, 1.0 - (view @ u) ** 2)))
+                expected = 2 * r * h * max(sin_a, 0.2) * f2 / (c[2] * c[2])
+                q = quality(cyl, n_px / expected, 1.0, float(curved_evidence(cyl_cost)[i]))
+                out.append(Hypothesis(CylinderPrimitive(center=c.copy(), axis=u.copy(), radius=r,
+                                                        height=h), q, seg))
+        if (config.box.enabled or config.disk.enabled) and pla.ok[i] \
+                and pla.inlier_ratio[i] >= rc.min_inlier_ratio and plane_evidence[i] > 0:
+            out.extend(_planar(surface, seg, pla.params["point"][i], pla.params["normal"][i],
+                               quality(pla, rc.visibility_full, 1.0, float(plane_evidence[i])),
+                               config, window_px, f2))
+    return out
+
+
+def _grow(surface: SurfaceImage, seg: Segment, point: np.ndarray, normal: np.ndarray,
+          tau: float, grow_px: int, edge_curvature: float) -> np.ndarray:
+    """Segment points plus the rim pixels within ``grow_px`` of it that lie on the plane.
+
+    The curvature test removes about half a normal window at every edge of a face, which
+    would shrink rectangles and circles. Growing back into the pixels near an edge (within
+    ``grow_px`` of an edge pixel, curvature above ``edge_curvature`` or no normal: their own
+    normals are blurred by the window) by distance to the plane restores the face's extent
+    without swallowing a neighbouring smooth surface, such as the rest of a cylinder whose
+    near-flat strip the segment is.
+    """
+    h, w = surface.valid.shape
+    rows, cols = np.divmod(seg.pixels, w)
+    r0, r1 = max(rows.min() - grow_px, 0), min(rows.max() + grow_px + 1, h)
+    c0, c1 = max(cols.min() - grow_px, 0), min(cols.max() + grow_px + 1, w)
+    mask = np.zeros((r1 - r0, c1 - c0), dtype=bool)
+    mask[rows - r0, cols - c0] = True
+    grown = binary_dilation(mask, structure=np.ones((3, 3), bool), iterations=grow_px)
+    smooth = surface.has_normal[r0:r1, c0:c1] & (surface.curvature[r0:r1, c0:c1] < edge_curvature)
+    near_edge = binary_dilation(~smooth, structure=np.ones((3, 3), bool), iterations=grow_px)
+    grown &= surface.valid[r0:r1, c0:c1] & (near_edge | mask)
+    pts = surface.points[r0:r1, c0:c1][grown].astype(np.float64)
+    on_plane = np.abs((pts - point) @ normal) < tau
+    return pts[on_plane | mask[grown]]
+
+
+def _planar(surface: SurfaceImage, seg: Segment, point: np.ndarray, normal: np.ndarray,
+            base: FitQuality, config: PerceptionConfig, window_px: int,
+            f2: float) -> list[Hypothesis]:
+    """Box and disk hypotheses from one plane fit."""
+    pts = _grow(surface, seg, point, normal, 0.5 * config.ransac.inlier_distance, window_px // 2 + 1,
+                config.segmentation.edge_curvature)
+    helper = np.array([1.0, 0, 0]) if abs(normal[0]) < 0.9 else np.array([0, 1.0, 0])
+    e1 = np.cross(normal, helper)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(normal, e1)
+    xy = np.stack([(pts - point) @ e1, (pts - point) @ e2], axis=1)
+    hull = convex_hull(xy)
+    if hull is None:
+        return []
+    verts, area = hull
+    out: list[Hypothesis] = []
+
+    def lift(c2: np.ndarray) -> np.ndarray:
+        return point + c2[0] * e1 + c2[1] * e2
+
+    def with_shape(shape: float, exponent: float, center: np.ndarray, face_area: float) -> FitQuality:
+        # visibility as for the curved descriptors: the (grown) segment must cover the face
+        # it claims, seen from the camera; rejects thin strips grown into wide rectangles
+        view = center / max(np.linalg.norm(center), 1e-9)
+        expected = face_area * abs(float(view @ normal)) * f2 / max(center[2], 1e-6) ** 2
+        vis = len(pts) / max(expected, 1e-9)
+        v = float(np.clip(vis / config.ransac.visibility_full, 0.0, 1.0))
+        s = float(np.clip(shape, 0.0, 1.0)) ** exponent
+        return FitQuality(inlier_ratio=base.inlier_ratio, visibility=float(vis),
+                          shape_ratio=float(np.clip(shape, 0.0, 1.0)), evidence=base.evidence,
+                          score=base.score * s * v, segment_id=base.segment_id,
+                          threshold_set=base.threshold_set, n_pixels=base.n_pixels)
+
+    bc = config.box
+    if bc.enabled:
+        center2, axes2, sides = min_area_rectangle(verts)
+        lo, hi = float(sides.min()), float(sides.max())
+        if bc.min_width <= lo <= bc.max_width and hi <= bc.max_length:
+            a1 = axes2[0, 0] * e1 + axes2[1, 0] * e2
+            a2 = np.cross(normal, a1)
+            rot = np.stack([a1, a2, normal], axis=1)
+            prim = BoxPrimitive(center=lift(center2), rotation=rot,
+                                size=np.array([sides[0], sides[1], 0.0]))
+            rect_area = max(float(sides[0] * sides[1]), 1e-12)
+            out.append(Hypothesis(prim, with_shape(area / rect_area, bc.rectangularity_exponent,
+                                                   prim.center, rect_area), seg))
+    dc = config.disk
+    if dc.enabled:
+        center2, radius = min_enclosing_circle(verts)
+        if dc.min_radius <= radius <= dc.max_radius:
+            prim = DiskPrimitive(center=lift(center2), normal=normal.copy(), radius=radius)
+            circle_area = np.pi * radius * radius
+            out.append(Hypothesis(prim, with_shape(area / circle_area, dc.circularity_exponent,
+                                                   prim.center, circle_area), seg))
+    return out

@@ -1,0 +1,158 @@
+"""Shape match with the environment (paper Fig. 4) and accessibility (free approach path).
+
+Both look at the depth points around a pre-grasp, in the camera frame:
+
+- Refinement: the points inside the hand's expected closing volume that do not belong to
+  the grasped primitive give ``g_points``, their mean normal ``e_surface``; ``g_maxpoints``
+  is the number of pixels a surface filling the volume's footprint would produce at that
+  distance. The pose is chosen in its region by a bounded optimization (coarse grid, then
+  Powell within the bounds) of
+  ``-w * min(1, g_points / g_maxpoints) * <-g_approach, e_surface> + d(q, 0)``.
+  The paper prints the first term without the minus sign but calls it an orientation error
+  to be minimised, and its Fig. 4b has the palm turn to face the table: aligning
+  ``-g_approach`` with the table normal must lower the cost, hence the sign.
+- Accessibility: the hand box swept back along the approach must be free; colliding points
+  are counted, the score discounted by ``exp(-n / collision_scale)``, and the pre-grasp
+  rejected beyond ``max_collisions`` (this also rejects primitives fitted to the inside of
+  concave shapes, where the palm would sit inside the object).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize
+
+from shapegrasp_env.perception.config import PerceptionConfig
+from shapegrasp_env.perception.normals import SurfaceImage
+from shapegrasp_env.perception.pregrasp import PreGrasp
+from shapegrasp_env.perception.primitives import CylinderPrimitive, SpherePrimitive
+
+
+@dataclass(frozen=True)
+class EnvironmentCloud:
+    """A strided copy of the frame's points for the volume tests (camera frame)."""
+
+    points: np.ndarray  # (n, 3)
+    normals: np.ndarray  # (n, 3), zeros where none
+    has_normal: np.ndarray  # (n,)
+    pixels: np.ndarray  # (n,) flat pixel index in the full image
+    stride: int
+    pixel_area_scale: float  # full-res pixels per cloud point, normalised to 320 px width
+    f2: float  # fx * fy
+
+
+def environment_cloud(surface: SurfaceImage, stride: int, fx: float, fy: float) -> EnvironmentCloud:
+    """Every ``stride``-th pixel (both axes) with a valid reading."""
+    h, w = surface.valid.shape
+    idx = np.arange(h * w).reshape(h, w)[::stride, ::stride]
+    keep = surface.valid[::stride, ::stride]
+    pix = idx[keep]
+    return EnvironmentCloud(
+        points=surface.points.reshape(-1, 3)[pix].astype(np.float64),
+        normals=surface.normals.reshape(-1, 3)[pix].astype(np.float64),
+        has_normal=surface.has_normal.reshape(-1)[pix],
+        pixels=pix, stride=stride,
+        pixel_area_scale=stride * stride * (320.0 / w) ** 2, f2=fx * fy)
+
+
+def _own_surface(primitive, pts: np.ndarray, tol: float) -> np.ndarray:
+    """Points on or inside the primitive (they are the object, not the environment)."""
+    if isinstance(primitive, SpherePrimitive):
+        return np.linalg.norm(pts - primitive.center, axis=1) < primitive.radius + tol
+    v = pts - primitive.center
+    h = v @ primitive.axis
+    radial = np.linalg.norm(v - h[:, None] * primitive.axis, axis=1)
+    return (radial < primitive.radius + tol) & (np.abs(h) < primitive.height / 2 + tol)
+
+
+def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.ndarray,
+                    config: PerceptionConfig) -> PreGrasp:
+    """Move ``pg`` (sphere or cylinder, camera frame) within its region to match the
+    environment; returns ``pg`` updated in place (pose, coordinates, g_points, e_surface)."""
+    rc = config.refine
+    prim = pg.primitive
+    region = pg.region
+    if region is None or not isinstance(prim, (SpherePrimitive, CylinderPrimitive)):
+        return pg
+    reach = region.offset + prim.radius + rc.volume_z_extra  # palm -> beyond the far side
+    radius = np.sqrt(rc.volume_half_x**2 + rc.volume_half_y**2 + reach**2)
+    if isinstance(prim, CylinderPrimitive):
+        radius += prim.height / 2
+    d = np.linalg.norm(cloud.points - region.origin, axis=1)
+    near = d < radius
+    if not near.any():
+        return pg
+    pts, nrm = cloud.points[near], cloud.normals[near]
+    env = ~np.isin(cloud.pixels[near], segment_pixels, assume_unique=False)
+    env &= ~_own_surface(prim, pts, config.ransac.inlier_distance)
+    env &= cloud.has_normal[near]
+    pts, nrm = pts[env], nrm[env]
+    z_mid = max(float(region.origin[2]), 0.05)
+    g_max = (4 * rc.volume_half_x * rc.volume_half_y) * cloud.f2 / (z_mid * z_mid)
+    g_max /= cloud.stride * cloud.stride
+
+    def evaluate(qs: np.ndarray):
+        """Cost, g_points and e_surface for (G, dim) region coordinates."""
+        poses = np.stack([region.pose(q) for q in qs])
+        R, t = poses[:, :3, :3], poses[:, :3, 3]
+        local = np.matmul(pts[None] - t[:, None], R)  # (G, n, 3) in the hand frames
+        inside = ((np.abs(local[..., 0]) < rc.volume_half_x)
+                  & (np.abs(local[..., 1]) < rc.volume_half_y)
+                  & (local[..., 2] > -rc.volume_z_behind) & (local[..., 2] < reach))
+        count = inside.sum(axis=1)
+        mean_n = inside.astype(float) @ nrm
+        norm = np.linalg.norm(mean_n, axis=1)
+        e = mean_n / np.maximum(norm, 1e-12)[:, None]
+        align = np.einsum("gi,gi->g", -R[:, :, 2], e) * (count > 0)
+        frac = np.minimum(1.0, count / max(g_max, 1e-9))
+        dist = np.array([region.distance(q) for q in qs])
+        cost = -rc.weight * frac * align + rc.angle_cost * dist[:, 0] + rc.shift_cost * dist[:, 1]
+        return cost, count, e
+
+    bounds = region.bounds
+    axes = [np.linspace(lo, hi, rc.grid_steps) if hi > lo else np.array([0.0]) for lo, hi in bounds]
+    if len(axes) > 1 and isinstance(prim, CylinderPrimitive):
+        axes[1] = np.unique(np.r_[axes[1][:: max(1, len(axes[1]) // 3)], 0.0])
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(bounds))
+    grid = np.vstack([np.zeros(len(bounds)), grid])
+    costs, _, _ = evaluate(grid)
+    q0 = grid[int(np.argmin(costs))]
+    if len(pts) and costs.min() < costs[0]:
+        res = minimize(lambda q: float(evaluate(q[None])[0][0]), q0, method="Powell",
+                       bounds=[(lo, hi) if hi > lo else (0.0, 0.0) for lo, hi in bounds],
+                       options={"maxfev": 30, "xtol": 1e-2, "ftol": 1e-3})
+        q_best = res.x if res.fun <= costs.min() else q0
+    else:
+        q_best = np.zeros(len(bounds))
+    cost, count, e = evaluate(q_best[None])
+    pg.pose = region.pose(q_best)
+    pg.region_coords = tuple(float(v) for v in q_best)
+    pg.g_points = int(count[0])
+    pg.g_maxpoints = float(g_max)
+    pg.e_surface = e[0] if count[0] > 0 else None
+    pg.refined = bool(np.any(np.abs(q_best) > 1e-6))
+    return pg
+
+
+def sweep_collisions(poses: np.ndarray, cloud: EnvironmentCloud,
+                     config: PerceptionConfig) -> np.ndarray:
+    """Colliding points (in 320x240 full-resolution pixel units) of the hand box swept
+    ``sweep_length`` back from each (P, 4, 4) camera-frame pose."""
+    ac = config.accessibility
+    if len(poses) == 0 or len(cloud.points) == 0:
+        return np.zeros(len(poses))
+    R, t = poses[:, :3, :3], poses[:, :3, 3]
+    centre = t - R[:, :, 2] * ac.sweep_length / 2
+    reach = np.sqrt(ac.half_x**2 + ac.half_y**2 + (ac.sweep_length / 2) ** 2)
+    counts = np.zeros(len(poses))
+    for i in range(len(poses)):
+        near = np.abs(cloud.points - centre[i]).max(axis=1) < reach
+        if not near.any():
+            continue
+        local = (cloud.points[near] - t[i]) @ R[i]
+        hit = ((np.abs(local[:, 0]) < ac.half_x) & (np.abs(local[:, 1]) < ac.half_y)
+               & (local[:, 2] > -ac.sweep_length) & (local[:, 2] < ac.front_margin))
+        counts[i] = hit.sum() * cloud.pixel_area_scale
+    return counts

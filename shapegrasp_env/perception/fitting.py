@@ -1,0 +1,241 @@
+"""Batched RANSAC of spheres, cylinders and planes on all segments of a frame at once.
+
+Every segment contributes the same number ``M`` of points (a uniform sample with
+replacement, so the inlier ratio of the sample estimates the segment's), which lets all
+hypotheses of all segments be scored in one (S, K, M) array operation. Hypotheses use point
+normals: a sphere from two oriented points (the nearest point of their normal lines), a
+cylinder from two (axis = n1 x n2), a plane from one. The best hypothesis per segment is then
+refined by least squares on its inliers (algebraic sphere; normal-scatter axis + circle;
+PCA plane). The inlier test is deliberately loose (paper): distance and normal agreement.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+_EPS = 1e-12
+_GN_STEPS = 3
+
+
+@dataclass(frozen=True)
+class BatchFit:
+    """One model family fitted to S segments (camera frame)."""
+
+    params: dict[str, np.ndarray]  # per-segment arrays, model-specific
+    inliers: np.ndarray  # (S, M) bool, final inlier mask of the sample
+    inlier_ratio: np.ndarray  # (S,)
+    cost: np.ndarray  # (S,) truncated squared residual (MSAC) over all sample points
+    ok: np.ndarray  # (S,) a valid model came out
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.einsum("...i,...i->...", a, b)
+
+
+def _normalize(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    n = np.sqrt(_dot(v, v))
+    return v / np.maximum(n, _EPS)[..., None], n
+
+
+def _score(res: np.ndarray, cos_n: np.ndarray, tau: float, cos_t: float):
+    """Inlier mask and truncated squared residual (normals disagreeing count as tau)."""
+    good = (res < tau) & (cos_n > cos_t)
+    eff = np.where(good, res, tau)
+    return good, eff * eff
+
+
+def _pick(valid: np.ndarray, inl: np.ndarray) -> np.ndarray:
+    """Index of the hypothesis with most inliers per segment (invalid ones count -1)."""
+    counts = np.where(valid, inl.sum(axis=-1), -1)
+    return np.argmax(counts, axis=1)
+
+
+def _take(a: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    return a[np.arange(a.shape[0]), idx]
+
+
+def _sphere_residuals(P, N, c, r):
+    v = P[:, None, :, :] - c[:, :, None, :]  # (S, K, M, 3)
+    d = np.sqrt(_dot(v, v))
+    res = np.abs(d - r[..., None])
+    cos_n = _dot(v, N[:, None]) / np.maximum(d, _EPS)
+    return res, cos_n
+
+
+def fit_spheres(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iterations: int,
+                tau: float, cos_t: float, r_min: float, r_max: float) -> BatchFit:
+    """RANSAC spheres on (S, M, 3) points with normals; radius hypotheses in [r_min, r_max]."""
+    S, M, _ = P.shape
+    ij = rng.integers(0, M, size=(S, iterations, 2))
+    p1 = P[np.arange(S)[:, None], ij[..., 0]]
+    p2 = P[np.arange(S)[:, None], ij[..., 1]]
+    n1 = N[np.arange(S)[:, None], ij[..., 0]]
+    n2 = N[np.arange(S)[:, None], ij[..., 1]]
+    b = _dot(n1, n2)
+    w0 = p1 - p2
+    d, e = _dot(n1, w0), _dot(n2, w0)
+    den = 1.0 - b * b
+    den_s = np.where(den > 1e-4, den, 1.0)
+    s = (b * e - d) / den_s
+    t = (e - b * d) / den_s
+    q1 = p1 + s[..., None] * n1
+    q2 = p2 + t[..., None] * n2
+    c = (q1 + q2) / 2
+    r = -(s + t) / 2
+    gap = np.sqrt(_dot(q1 - q2, q1 - q2))
+    valid = (den > 1e-4) & (s < 0) & (t < 0) & (r > 0.5 * r_min) & (r < 1.5 * r_max) & (gap < 0.5 * r)
+    res, cos_n = _sphere_residuals(P, N, c, r)
+    inl, _ = _score(res, cos_n, tau, cos_t)
+    best = _pick(valid, inl)
+    mask = _take(inl, best) & _take(valid, best)[:, None]
+    # algebraic refinement on the inliers: |p|^2 = 2 c.p + (r^2 - |c|^2)
+    A = np.concatenate([2 * P, np.ones((S, M, 1))], axis=2)
+    y = _dot(P, P)
+    w = mask.astype(float)
+    AtA = np.einsum("smi,smj,sm->sij", A, A, w) + 1e-12 * np.eye(4)
+    Aty = np.einsum("smi,sm,sm->si", A, y, w)
+    enough = mask.sum(axis=1) >= 8
+    sol = np.linalg.solve(np.where(enough[:, None, None], AtA, np.eye(4)), Aty[..., None])[..., 0]
+    c_ref = sol[:, :3]
+    r_ref = np.sqrt(np.maximum(sol[:, 3] + _dot(c_ref, c_ref), 0.0))
+    c_fin = np.where(enough[:, None], c_ref, _take(c, best))
+    r_fin = np.where(enough, r_ref, _take(r, best))
+    # geometric refinement (Gauss-Newton on |p - c| - r): the algebraic fit of a partial,
+    # noisy cap is biased towards small radii
+    for _ in range(_GN_STEPS):
+        v = P - c_fin[:, None]
+        dist = np.maximum(np.sqrt(_dot(v, v)), _EPS)
+        f = dist - r_fin[:, None]
+        J = np.concatenate([-v / dist[..., None], -np.ones((S, M, 1))], axis=2)
+        JtJ = np.einsum("smi,smj,sm->sij", J, J, w) + 1e-9 * np.eye(4)
+        Jtf = np.einsum("smi,sm,sm->si", J, f, w)
+        step = np.linalg.solve(JtJ, -Jtf[..., None])[..., 0]
+        step = np.where(enough[:, None], step, 0.0)
+        c_fin = c_fin + step[:, :3]
+        r_fin = r_fin + step[:, 3]
+    res, cos_n = _sphere_residuals(P, N, c_fin[:, None], r_fin[:, None])
+    inl, cost = _score(res[:, 0], cos_n[:, 0], tau, cos_t)
+    ok = _take(valid, best) & (r_fin > 0)
+    return BatchFit(params={"center": c_fin, "radius": r_fin}, inliers=inl,
+                    inlier_ratio=inl.mean(axis=1), cost=cost.mean(axis=1), ok=ok)
+
+
+def _cylinder_residuals(P, N, c, u, r):
+    v = P[:, None, :, :] - c[:, :, None, :]
+    radial = v - _dot(v, u[:, :, None])[..., None] * u[:, :, None]
+    d = np.sqrt(_dot(radial, radial))
+    res = np.abs(d - r[..., None])
+    cos_n = _dot(radial, N[:, None]) / np.maximum(d, _EPS)
+    return res, cos_n
+
+
+def fit_cylinders(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iterations: int,
+                  tau: float, cos_t: float, r_min: float, r_max: float) -> BatchFit:
+    """RANSAC infinite cylinders (axis through ``center``); radius hypotheses bounded."""
+    S, M, _ = P.shape
+    rows = np.arange(S)[:, None]
+    ij = rng.integers(0, M, size=(S, iterations, 2))
+    p1, p2 = P[rows, ij[..., 0]], P[rows, ij[..., 1]]
+    n1, n2 = N[rows, ij[..., 0]], N[rows, ij[..., 1]]
+    u, sin_a = _normalize(np.cross(n1, n2))
+    # the normal lines, projected onto the plane orthogonal to the axis, meet on the axis
+    m1, _ = _normalize(n1 - _dot(n1, u)[..., None] * u)
+    m2, _ = _normalize(n2 - _dot(n2, u)[..., None] * u)
+    w0 = p1 - p2
+    w0 = w0 - _dot(w0, u)[..., None] * u
+    b = _dot(m1, m2)
+    d, e = _dot(m1, w0), _dot(m2, w0)
+    den = 1.0 - b * b
+    den_s = np.where(den > 1e-4, den, 1.0)
+    s = (b * e - d) / den_s
+    t = (e - b * d) / den_s
+    c = p1 + s[..., None] * m1
+    r = -(s + t) / 2
+    valid = (sin_a > np.sin(np.radians(8.0))) & (s < 0) & (t < 0)
+    valid &= (r > 0.5 * r_min) & (r < 1.5 * r_max)
+    res, cos_n = _cylinder_residuals(P, N, c, u, r)
+    inl, _ = _score(res, cos_n, tau, cos_t)
+    best = _pick(valid, inl)
+    mask = _take(inl, best) & _take(valid, best)[:, None]
+    u_b, c_b, r_b = _take(u, best), _take(c, best), _take(r, best)
+    w = mask.astype(float)
+    enough = mask.sum(axis=1) >= 8
+    # axis: the direction the inlier normals are most orthogonal to
+    scatter = np.einsum("smi,smj,sm->sij", N, N, w)
+    _, vecs = np.linalg.eigh(scatter + 1e-12 * np.eye(3))
+    u_ref = vecs[:, :, 0]
+    u_ref *= np.where(_dot(u_ref, u_b) < 0, -1.0, 1.0)[:, None]
+    u_fin = np.where(enough[:, None], u_ref, u_b)
+    # circle fit (Kasa) in the plane orthogonal to the axis
+    helper = np.where(np.abs(u_fin[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
+    e1, _ = _normalize(np.cross(u_fin, helper))
+    e2 = np.cross(u_fin, e1)
+    v = P - c_b[:, None]
+    x, y = _dot(v, e1[:, None]), _dot(v, e2[:, None])
+    A = np.stack([2 * x, 2 * y, np.ones_like(x)], axis=2)
+    rhs = x * x + y * y
+    AtA = np.einsum("smi,smj,sm->sij", A, A, w) + 1e-12 * np.eye(3)
+    Atb = np.einsum("smi,sm,sm->si", A, rhs, w)
+    sol = np.linalg.solve(np.where(enough[:, None, None], AtA, np.eye(3)), Atb[..., None])[..., 0]
+    a, bb = sol[:, 0], sol[:, 1]
+    r_ref = np.sqrt(np.maximum(sol[:, 2] + a * a + bb * bb, 0.0))
+    for _ in range(_GN_STEPS):  # geometric circle fit, see fit_spheres
+        dx, dy = x - a[:, None], y - bb[:, None]
+        dist = np.maximum(np.sqrt(dx * dx + dy * dy), _EPS)
+        f = dist - r_ref[:, None]
+        J = np.stack([-dx / dist, -dy / dist, -np.ones_like(dist)], axis=2)
+        JtJ = np.einsum("smi,smj,sm->sij", J, J, w) + 1e-9 * np.eye(3)
+        Jtf = np.einsum("smi,sm,sm->si", J, f, w)
+        step = np.linalg.solve(JtJ, -Jtf[..., None])[..., 0]
+        step = np.where(enough[:, None], step, 0.0)
+        a, bb, r_ref = a + step[:, 0], bb + step[:, 1], r_ref + step[:, 2]
+    c_ref = c_b + a[:, None] * e1 + bb[:, None] * e2
+    c_fin = np.where(enough[:, None], c_ref, c_b)
+    r_fin = np.where(enough, r_ref, r_b)
+    res, cos_n = _cylinder_residuals(P, N, c_fin[:, None], u_fin[:, None], r_fin[:, None])
+    inl, cost = _score(res[:, 0], cos_n[:, 0], tau, cos_t)
+    # bound the infinite cylinder by its extreme inliers along the axis
+    h = _dot(P - c_fin[:, None], u_fin[:, None])
+    has = inl.any(axis=1)
+    h_lo = np.where(has, np.where(inl, h, np.inf).min(axis=1), 0.0)
+    h_hi = np.where(has, np.where(inl, h, -np.inf).max(axis=1), 0.0)
+    mid = np.where(has, (h_lo + h_hi) / 2, 0.0)
+    height = np.where(has, h_hi - h_lo, 0.0)
+    c_fin = c_fin + mid[:, None] * u_fin
+    ok = _take(valid, best) & (r_fin > 0) & has
+    return BatchFit(params={"center": c_fin, "axis": u_fin, "radius": r_fin, "height": height},
+                    inliers=inl, inlier_ratio=inl.mean(axis=1), cost=cost.mean(axis=1), ok=ok)
+
+
+def fit_planes(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iterations: int,
+               tau: float, cos_t: float) -> BatchFit:
+    """RANSAC planes from single oriented points, refined by PCA of the inliers."""
+    S, M, _ = P.shape
+    rows = np.arange(S)[:, None]
+    i = rng.integers(0, M, size=(S, iterations))
+    p0, n0 = P[rows, i], N[rows, i]
+    res = np.abs(_dot(P[:, None] - p0[:, :, None], n0[:, :, None]))
+    cos_n = np.abs(_dot(N[:, None], n0[:, :, None]))
+    inl, _ = _score(res, cos_n, tau, cos_t)
+    valid = _dot(n0, n0) > 0.5
+    best = _pick(valid, inl)
+    mask = _take(inl, best)
+    w = mask.astype(float)
+    cnt = np.maximum(w.sum(axis=1), 1.0)
+    mean = np.einsum("smi,sm->si", P, w) / cnt[:, None]
+    d = P - mean[:, None]
+    cov = np.einsum("smi,smj,sm->sij", d, d, w) / cnt[:, None, None]
+    _, vecs = np.linalg.eigh(cov + 1e-15 * np.eye(3))
+    n_ref = vecs[:, :, 0]
+    enough = mask.sum(axis=1) >= 8
+    n_fin = np.where(enough[:, None], n_ref, _take(n0, best))
+    p_fin = np.where(enough[:, None], mean, _take(p0, best))
+    n_fin *= np.where(_dot(n_fin, p_fin) > 0, -1.0, 1.0)[:, None]  # face the camera
+    res = np.abs(_dot(P - p_fin[:, None], n_fin[:, None]))
+    cos_n = np.abs(_dot(N, n_fin[:, None]))
+    inl, cost = _score(res, cos_n, tau, cos_t)
+    ok = _take(valid, best)
+    return BatchFit(params={"point": p_fin, "normal": n_fin}, inliers=inl,
+                    inlier_ratio=inl.mean(axis=1), cost=cost.mean(axis=1), ok=ok)

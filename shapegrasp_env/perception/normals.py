@@ -1,0 +1,158 @@
+"""Organized point cloud, per-pixel surface normals and surface variation ("curvature").
+
+Box-filtered covariances (integral-image style, ``scipy.ndimage.uniform_filter`` with
+validity weights) give every pixel the 3x3 covariance of the valid points in its window; the
+eigenvector of the smallest eigenvalue is the normal, ``lambda_min / trace`` the surface
+variation (Pauly et al. 2002), which the paper calls curvature. Eigenvalues come from the
+closed-form trigonometric solution for symmetric 3x3 matrices, vectorized over the image.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from shapegrasp_env.perception.camera import CameraIntrinsics
+
+
+@dataclass(frozen=True)
+class SurfaceImage:
+    """Per-pixel geometry of one frame, camera frame (OpenCV)."""
+
+    points: np.ndarray  # (H, W, 3) float64, zeros where invalid
+    valid: np.ndarray  # (H, W) bool: a depth reading in range
+    normals: np.ndarray  # (H, W, 3) unit, facing the camera; zeros where not estimated
+    curvature: np.ndarray  # (H, W) surface variation in [0, 1/3]; inf where not estimated
+    has_normal: np.ndarray  # (H, W) bool
+
+
+def point_image(depth: np.ndarray, intrinsics: CameraIntrinsics, min_depth: float,
+                max_depth: float) -> tuple[np.ndarray, np.ndarray]:
+    """(H, W, 3) float32 camera-frame points of a z-depth image and the (H, W) validity mask."""
+    z = np.asarray(depth, dtype=np.float32)
+    with np.errstate(invalid="ignore"):
+        valid = np.isfinite(z) & (z > min_depth) & (z < max_depth)
+    z = np.where(valid, z, np.float32(0.0))
+    u = ((np.arange(intrinsics.width) - intrinsics.cx) / intrinsics.fx).astype(np.float32)
+    v = ((np.arange(intrinsics.height) - intrinsics.cy) / intrinsics.fy).astype(np.float32)
+    points = np.empty(z.shape + (3,), dtype=np.float32)
+    points[..., 0] = z * u[None, :]
+    points[..., 1] = z * v[:, None]
+    points[..., 2] = z
+    return points, valid
+
+
+def box_mean(channels: np.ndarray, window_px: int) -> np.ndarray:
+    """Mean over a ``window_px`` square of every (C, H, W) channel, zeros outside the image.
+
+    Separable running sums by shifted adds: for the small windows used here this is faster
+    than ``scipy.ndimage.uniform_filter``, whose pass along the row axis is strided.
+    """
+    c, h, w = channels.shape
+    k = window_px // 2
+    padded = np.zeros((c, h + 2 * k, w + 2 * k), dtype=channels.dtype)
+    padded[:, k:k + h, k:k + w] = channels
+    rows = padded[:, 0:h, :].copy()
+    for i in range(1, 2 * k + 1):
+        rows += padded[:, i:i + h, :]
+    out = rows[:, :, 0:w].copy()
+    for j in range(1, 2 * k + 1):
+        out += rows[:, :, j:j + w]
+    out *= np.float32(1.0 / (window_px * window_px))
+    return out
+
+
+def symmetric_eig_min(a00, a01, a02, a11, a12, a22):
+    """Smallest eigenvalue, its unit eigenvector and the trace of stacks of symmetric 3x3.
+
+    Closed form (Smith 1961): eigenvalues from the trigonometric solution of the
+    characteristic cubic; the eigenvector as the largest cross product of two rows of
+    ``A - lambda I``.
+    """
+    trace = a00 + a11 + a22
+    q = trace / 3.0
+    p1 = a01 * a01 + a02 * a02 + a12 * a12
+    b00, b11, b22 = a00 - q, a11 - q, a22 - q
+    p2 = b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * p1
+    p = np.sqrt(np.maximum(p2, 0.0) / 6.0)
+    p_safe = np.where(p > 1e-30, p, 1.0)
+    det_b = (b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02)
+             + a02 * (a01 * a12 - b11 * a02))
+    r = np.clip(det_b / (2.0 * p_safe**3), -1.0, 1.0)
+    phi = np.arccos(r) / 3.0
+    lam_min = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
+    lam_min = np.where(p > 1e-30, lam_min, q)
+    # rows of A - lam I
+    r0 = np.stack([a00 - lam_min, a01, a02], axis=-1)
+    r1 = np.stack([a01, a11 - lam_min, a12], axis=-1)
+    r2 = np.stack([a02, a12, a22 - lam_min], axis=-1)
+    c01 = np.cross(r0, r1)
+    c02 = np.cross(r0, r2)
+    c12 = np.cross(r1, r2)
+    n01 = np.einsum("...i,...i->...", c01, c01)
+    n02 = np.einsum("...i,...i->...", c02, c02)
+    n12 = np.einsum("...i,...i->...", c12, c12)
+    best = np.where((n01 >= n02) & (n01 >= n12), 0, np.where(n02 >= n12, 1, 2))
+    vec = np.where((best == 0)[..., None], c01, np.where((best == 1)[..., None], c02, c12))
+    norm = np.sqrt(np.maximum(np.maximum(n01, n02), n12))
+    vec = vec / np.where(norm > 0, norm, 1.0)[..., None]
+    return np.maximum(lam_min, 0.0), vec, trace
+
+
+def estimate_surface(points: np.ndarray, valid: np.ndarray, window_px: int,
+                     min_valid_fraction: float) -> SurfaceImage:
+    """Normals and surface variation of every pixel from its ``window_px`` box of points.
+
+    The normal is the cross product of the image-axis tangents of the box-mean surface
+    (window means half a window left/right and up/down), which on a locally smooth surface
+    is the least-squares normal at a fraction of the cost of an eigen decomposition; the
+    surface variation is the variance along that normal over the covariance trace (equal
+    to ``lambda_min / trace`` when the normal is the smallest eigenvector, an upper bound
+    otherwise). ``symmetric_eig_min`` gives the exact eigen solution when needed.
+    """
+    h, w = valid.shape
+    # centre coordinates on a coarse mean: keeps E[xx] - E[x]^2 well conditioned in float32
+    sub = points[::8, ::8][valid[::8, ::8]]
+    ref = sub.mean(axis=0) if len(sub) else np.zeros(3, np.float32)
+    # channels: weight, x, y, z, xx, xy, xz, yy, yz, zz (box-filtered in two 1D passes)
+    ch = np.empty((10, h, w), dtype=np.float32)
+    ch[0] = valid
+    for i in range(3):
+        ch[1 + i] = (points[..., i] - ref[i]) * ch[0]
+    for k, (i, j) in enumerate(((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))):
+        np.multiply(ch[1 + i], ch[1 + j], out=ch[4 + k])
+    ch = box_mean(ch, window_px)
+    sw = ch[0]
+    enough = valid & (sw >= min_valid_fraction)
+    inv = 1.0 / np.where(sw > 0, sw, np.float32(1.0))
+    m = [ch[1 + i] * inv for i in range(3)]
+    k = window_px // 2
+    tu = np.zeros(points.shape, np.float32)
+    tv = np.zeros(points.shape, np.float32)
+    for i in range(3):
+        tu[:, k:-k, i] = m[i][:, 2 * k:] - m[i][:, :-2 * k]
+        tv[k:-k, :, i] = m[i][2 * k:, :] - m[i][:-2 * k, :]
+    normal = np.cross(tu, tv)
+    norm = np.sqrt(np.einsum("...i,...i->...", normal, normal))
+    normal /= np.where(norm > 0, norm, 1.0)[..., None]
+    # face the camera (origin): n . p < 0
+    facing = np.einsum("...i,...i->...", normal, points)
+    normal *= np.where(facing > 0, np.float32(-1.0), np.float32(1.0))[..., None]
+    nx, ny, nz = normal[..., 0], normal[..., 1], normal[..., 2]
+    var = {}
+    for k, (i, j) in enumerate(((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))):
+        var[i, j] = ch[4 + k] * inv - m[i] * m[j]
+    trace = var[0, 0] + var[1, 1] + var[2, 2]
+    along = (nx * nx * var[0, 0] + ny * ny * var[1, 1] + nz * nz * var[2, 2]
+             + 2.0 * (nx * ny * var[0, 1] + nx * nz * var[0, 2] + ny * nz * var[1, 2]))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        curvature = np.where(trace > 1e-12, np.maximum(along, 0.0) / trace, np.inf)
+    has = enough & np.isfinite(curvature) & (norm > 0)
+    border = np.zeros_like(has)
+    border[k:-k, k:-k] = True
+    has &= border
+    normal *= has[..., None]
+    curvature = np.where(has, curvature, np.inf).astype(np.float32)
+    return SurfaceImage(points=points, valid=valid, normals=normal, curvature=curvature,
+                        has_normal=has)

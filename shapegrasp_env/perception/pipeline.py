@@ -1,0 +1,188 @@
+"""``PerceptionPipeline.detect``: one depth frame in, ranked pre-grasps out (stateless).
+
+Stages (each timed in ``Detection.timings_ms``): points, normals, segmentation, fitting,
+pregrasps, refinement, accessibility, centroid. Everything is computed in the camera frame
+and mapped to the world frame at the end.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from shapegrasp_env.perception.camera import CameraIntrinsics
+from shapegrasp_env.perception.centroid import centroid_from_points
+from shapegrasp_env.perception.config import PerceptionConfig, scaled_area_px, scaled_px
+from shapegrasp_env.perception.descriptors import Hypothesis, describe
+from shapegrasp_env.perception.environment import environment_cloud, refine_pregrasp, sweep_collisions
+from shapegrasp_env.perception.normals import estimate_surface, point_image
+from shapegrasp_env.perception.pregrasp import PreGrasp, Region, pregrasps_for
+from shapegrasp_env.perception.segmentation import segment_soup
+
+
+@dataclass
+class Detection:
+    """Result of one frame (world frame)."""
+
+    pregrasps: list[PreGrasp]  # best score first
+    timings_ms: dict[str, float]
+    centroid: PreGrasp | None = None  # the centroid baseline's candidate
+    n_segments: int = 0
+    n_hypotheses: int = 0
+    hypotheses: list[Hypothesis] = field(default_factory=list)  # camera frame, all descriptors
+
+    def by_strategy(self, strategy: str) -> list[PreGrasp]:
+        """Pre-grasps of one strategy, best first."""
+        return [p for p in self.pregrasps if p.strategy == strategy]
+
+
+def check_inputs(depth, intrinsics: CameraIntrinsics, world_T_camera) -> None:
+    """ValueError naming what was expected for a malformed frame or pose."""
+    if not isinstance(intrinsics, CameraIntrinsics):
+        raise ValueError(f"intrinsics must be a CameraIntrinsics, got {type(intrinsics).__name__}")
+    if not isinstance(depth, np.ndarray):
+        raise ValueError(f"depth must be a numpy array, got {type(depth).__name__}")
+    expected = (intrinsics.height, intrinsics.width)
+    if depth.ndim != 2 or depth.shape != expected:
+        raise ValueError(f"depth must have shape (H, W) = {expected} matching the intrinsics, "
+                         f"got {depth.shape}")
+    if depth.dtype not in (np.float32, np.float64):
+        raise ValueError(f"depth must be float32 (or float64) metres of z-depth, got {depth.dtype}")
+    T = np.asarray(world_T_camera)
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        raise ValueError(f"world_T_camera must be a finite 4x4 matrix, got shape {T.shape}")
+    R = T[:3, :3]
+    if not np.allclose(R.T @ R, np.eye(3), atol=1e-4) or np.linalg.det(R) < 0:
+        raise ValueError("world_T_camera[:3, :3] must be a rotation matrix")
+
+
+class PerceptionPipeline:
+    """The paper's perception; ``detect`` is stateless (same input and seed, same output)."""
+
+    def __init__(self, config: PerceptionConfig | None = None) -> None:
+        self.config = config or PerceptionConfig()
+
+    def detect(self, depth: np.ndarray, intrinsics: CameraIntrinsics, world_T_camera: np.ndarray,
+               rng: np.random.Generator | None = None) -> Detection:
+        """Pre-grasps of one frame. ``rng`` drives RANSAC; default: seeded from the config."""
+        cfg = self.config
+        check_inputs(depth, intrinsics, world_T_camera)
+        T = np.asarray(world_T_camera, dtype=np.float64)
+        rng = rng if rng is not None else np.random.default_rng(cfg.ransac.seed)
+        timings: dict[str, float] = {}
+        clock = time.perf_counter
+        t_start = t0 = clock()
+
+        def lap(name: str) -> None:
+            nonlocal t0
+            t1 = clock()
+            timings[name] = (t1 - t0) * 1e3
+            t0 = t1
+
+        points, valid = point_image(depth, intrinsics, cfg.min_depth, cfg.max_depth)
+        lap("points")
+        if not valid.any():
+            timings["total"] = (clock() - t_start) * 1e3
+            return Detection(pregrasps=[], timings_ms=timings)
+        w = intrinsics.width
+        ref = cfg.normals.reference_width
+        window = scaled_px(cfg.normals.window_px, w, ref, odd=True)
+        surface = estimate_surface(points, valid, window, cfg.normals.min_valid_fraction)
+        lap("normals")
+        segments = segment_soup(surface, cfg.segmentation.threshold_sets,
+                                scaled_area_px(cfg.segmentation.min_segment_px, w, ref),
+                                cfg.segmentation.depth_floor, cfg.segmentation.max_segments)
+        lap("segmentation")
+        hyps = describe(surface, segments, intrinsics, cfg, rng, window)
+        lap("fitting")
+        up = T[:3, :3].T @ np.array([0.0, 0.0, 1.0])  # world up in the camera frame
+        candidates: list[PreGrasp] = []
+        for h in hyps:
+            candidates.extend(pregrasps_for(h.primitive, h.quality, up, cfg))
+        candidates = [p for p in candidates if p.score >= cfg.pregrasp.min_score]
+        candidates.sort(key=lambda p: -p.score)
+        candidates = _suppress_duplicates(candidates)
+        lap("pregrasps")
+        stride = scaled_px(cfg.refine.crop_stride, w, ref)
+        cloud = environment_cloud(surface, stride, intrinsics.fx, intrinsics.fy)
+        if cfg.refine.enabled:
+            seg_pixels = {s.segment_id: s.pixels for s in segments}
+            refined: dict[tuple[int, str], tuple] = {}
+            budget = cfg.refine.max_refined
+            for pg in candidates:
+                if pg.strategy not in ("sphere", "cylinder"):
+                    continue
+                key = (pg.segment_id, pg.strategy)
+                if key in refined:  # the thumb-left/right twin: same region coordinates
+                    q, g, gmax, e = refined[key]
+                    pg.pose = pg.region.pose(np.asarray(q))
+                    pg.region_coords, pg.g_points, pg.g_maxpoints, pg.e_surface = q, g, gmax, e
+                    pg.refined = bool(np.any(np.abs(q) > 1e-6))
+                    continue
+                if budget <= 0:
+                    continue
+                budget -= 1
+                refine_pregrasp(pg, cloud, seg_pixels[pg.segment_id], cfg)
+                refined[key] = (pg.region_coords, pg.g_points, pg.g_maxpoints, pg.e_surface)
+        lap("refinement")
+        if cfg.accessibility.enabled and candidates:
+            acc_stride = max(stride, scaled_px(4, w, ref))
+            acc_cloud = cloud if acc_stride == stride else environment_cloud(
+                surface, acc_stride, intrinsics.fx, intrinsics.fy)
+            hits = sweep_collisions(np.stack([p.pose for p in candidates]), acc_cloud, cfg)
+            kept = []
+            for pg, n in zip(candidates, hits):
+                pg.collisions = int(round(n))
+                if n > cfg.accessibility.max_collisions:
+                    continue
+                pg.accessibility = float(np.exp(-n / cfg.accessibility.collision_scale))
+                pg.score = float(np.clip(pg.score * pg.accessibility, 0.0, 1.0))
+                kept.append(pg)
+            candidates = kept
+        lap("accessibility")
+        candidates.sort(key=lambda p: -p.score)
+        candidates = _suppress_duplicates(candidates)[: cfg.pregrasp.max_pregrasps]
+        world = [_to_world(p, T) for p in candidates]
+        centroid = None
+        if cfg.centroid.enabled:
+            centroid = centroid_from_points(points, valid, T, None, cfg, rng)
+        lap("centroid")
+        timings["total"] = (clock() - t_start) * 1e3
+        return Detection(pregrasps=world, timings_ms=timings, centroid=centroid,
+                         n_segments=len(segments), n_hypotheses=len(hyps), hypotheses=hyps)
+
+
+def _suppress_duplicates(pgs: list[PreGrasp], dist: float = 0.015,
+                         angle_deg: float = 15.0) -> list[PreGrasp]:
+    """Keep the best of near-identical pre-grasps (the soup's threshold sets overlap)."""
+    cos_t = np.cos(np.radians(angle_deg))
+    kept: list[PreGrasp] = []
+    for p in pgs:
+        dup = any(q.strategy == p.strategy
+                  and np.linalg.norm(q.position - p.position) < dist
+                  and q.pose[:3, 2] @ p.pose[:3, 2] > cos_t
+                  and (p.preshape == "spherical" or q.pose[:3, 1] @ p.pose[:3, 1] > cos_t)
+                  for q in kept)
+        if not dup:
+            kept.append(p)
+    return kept
+
+
+def _to_world(p: PreGrasp, T: np.ndarray) -> PreGrasp:
+    """The camera-frame pre-grasp mapped to the world frame."""
+    R = T[:3, :3]
+    region = None
+    if p.region is not None:
+        r = p.region
+        region = Region(kind=r.kind, origin=R @ r.origin + T[:3, 3],
+                        base_rotation=R @ r.base_rotation, offset=r.offset, bounds=r.bounds,
+                        axis=None if r.axis is None else R @ r.axis)
+    return PreGrasp(strategy=p.strategy, score=float(np.clip(p.score, 0.0, 1.0)),
+                    preshape=p.preshape, pose=T @ p.pose, primitive=p.primitive.transformed(T),
+                    quality=p.quality, region=region, region_coords=p.region_coords,
+                    g_points=p.g_points, g_maxpoints=p.g_maxpoints,
+                    e_surface=None if p.e_surface is None else R @ p.e_surface,
+                    refined=p.refined, collisions=p.collisions, accessibility=p.accessibility,
+                    segment_id=p.segment_id, extras=dict(p.extras))

@@ -1,0 +1,197 @@
+"""Pre-grasps from primitives, and the pre-grasp regions of the paper's Fig. 3.
+
+Hand frame (design.md): origin at the palm centre, +z the approach direction (out of the
+palm), +x from finger 3 toward the fingers 1/2 side; y = z x x.
+
+```
+        fingers 1,2          CYLINDRICAL: fingers curl in the x-z plane,
+           ||                  a grasped cylinder's axis lies along hand y
+   x  <----[palm]----          SPHERICAL: fingers ~120 deg apart around z
+           ||                  approach toward the centre
+         finger 3            z (approach) points into the page, toward the object
+```
+
+Every pre-grasp lives in a region parametrised by curvilinear coordinates ``q`` with the
+nominal pose at ``q = 0`` (paper, Fig. 3):
+- cylinder: (angle around the axis, shift along the axis) at fixed radius;
+- sphere: two angles (rotation of the approach about the hand x and y axes through the
+  centre), i.e. spherical coordinates at fixed radius;
+- box: one translation along the hand y axis (along the edges the fingers close across);
+- disk: one rotation about the disk normal (the approach axis).
+The palm sits on the approach ray, ``standoff`` in front of the primitive's surface.
+All computations here are in the camera frame; the pipeline maps results to the world.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from shapegrasp_env.perception.config import PerceptionConfig
+from shapegrasp_env.perception.primitives import (
+    BoxPrimitive,
+    CylinderPrimitive,
+    DiskPrimitive,
+    FitQuality,
+    Primitive,
+    SpherePrimitive,
+)
+
+STRATEGIES = ("sphere", "cylinder", "box", "disk", "centroid")
+PRESHAPES = {"sphere": "spherical", "cylinder": "cylindrical", "box": "cylindrical",
+             "disk": "spherical", "centroid": "spherical"}
+
+
+@dataclass(frozen=True)
+class Region:
+    """A pre-grasp region: ``pose(q)`` for ``q`` within ``bounds`` (q = 0 is nominal)."""
+
+    kind: str  # "cylindrical" | "spherical" | "translation" | "rotation"
+    origin: np.ndarray  # centre of the coordinate system (primitive centre)
+    base_rotation: np.ndarray  # 3x3 hand orientation at q = 0 (columns x, y, z)
+    offset: float  # distance from origin to the palm along -z at q = 0
+    bounds: tuple[tuple[float, float], ...]
+    axis: np.ndarray | None = None  # cylinder axis / translation direction / rotation axis
+
+    def pose(self, q) -> np.ndarray:
+        """4x4 hand pose at region coordinates ``q``."""
+        q = np.atleast_1d(np.asarray(q, float))
+        R = self.base_rotation
+        shift = np.zeros(3)
+        if self.kind == "cylindrical":
+            R = rotation_about(self.axis, q[0]) @ R
+            shift = q[1] * self.axis if len(q) > 1 else shift
+        elif self.kind == "spherical":
+            R = rotation_about(R[:, 0], q[0]) @ rotation_about(R[:, 1], q[1]) @ R
+        elif self.kind == "translation":
+            shift = q[0] * self.axis
+        elif self.kind == "rotation":
+            R = rotation_about(self.axis, q[0]) @ R
+        T = np.eye(4)
+        T[:3, :3] = R
+        T[:3, 3] = self.origin + shift - self.offset * R[:, 2]
+        return T
+
+    def distance(self, q) -> tuple[float, float]:
+        """(angular, linear) distance of ``q`` from the region origin, for d(g_position, 0)."""
+        q = np.atleast_1d(np.asarray(q, float))
+        if self.kind == "cylindrical":
+            return abs(q[0]), abs(q[1]) if len(q) > 1 else 0.0
+        if self.kind == "spherical":
+            return float(np.hypot(q[0], q[1])), 0.0
+        if self.kind == "translation":
+            return 0.0, abs(q[0])
+        return abs(q[0]), 0.0
+
+
+@dataclass
+class PreGrasp:
+    """One pre-grasp: strategy, preshape, score in [0, 1], 4x4 world_T_hand, primitive."""
+
+    strategy: str
+    score: float
+    preshape: str
+    pose: np.ndarray
+    primitive: Primitive
+    quality: FitQuality | None = None
+    region: Region | None = None  # in the same frame as ``pose``
+    region_coords: tuple[float, ...] = ()  # where in the region ``pose`` lies (refinement)
+    g_points: int = 0  # environment points in the closing volume at ``pose``
+    g_maxpoints: float = 0.0
+    e_surface: np.ndarray | None = None  # their mean normal (None without points)
+    refined: bool = False  # the environment moved the pose away from the region origin
+    collisions: int = 0  # depth points hit by sweeping the hand along the approach
+    accessibility: float = 1.0  # factor applied to the score (1 = free)
+    segment_id: int = -1
+    extras: dict = field(default_factory=dict)
+
+    @property
+    def approach(self) -> np.ndarray:
+        """Unit approach direction (hand +z)."""
+        return self.pose[:3, 2]
+
+    @property
+    def position(self) -> np.ndarray:
+        """Palm centre."""
+        return self.pose[:3, 3]
+
+
+def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rodrigues rotation matrix."""
+    a = np.asarray(axis, float)
+    a = a / np.linalg.norm(a)
+    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * (K @ K)
+
+
+def _frame(z: np.ndarray, y_hint: np.ndarray) -> np.ndarray:
+    """Right-handed rotation with columns (x, y, z), y as close to ``y_hint`` as possible."""
+    z = z / np.linalg.norm(z)
+    y = y_hint - (y_hint @ z) * z
+    if np.linalg.norm(y) < 1e-6:
+        y = np.cross(z, [1.0, 0, 0]) if abs(z[0]) < 0.9 else np.cross(z, [0, 1.0, 0])
+    y = y / np.linalg.norm(y)
+    x = np.cross(y, z)
+    return np.stack([x, y, z], axis=1)
+
+
+def _horizontal_x(z: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Rotation with approach ``z`` and hand x horizontal (the palm's short side, y, then
+    lies as vertical as it can: less of the hand sweeps into a support surface)."""
+    x = np.cross(z, up)
+    if np.linalg.norm(x) < 1e-6:
+        x = np.cross(z, [1.0, 0, 0]) if abs(z[0]) < 0.9 else np.cross(z, [0, 1.0, 0])
+    x /= np.linalg.norm(x)
+    return _frame(z, np.cross(z, x))
+
+
+def pregrasps_for(primitive: Primitive, quality: FitQuality, up: np.ndarray,
+                  config: PerceptionConfig) -> list[PreGrasp]:
+    """Nominal pre-grasps (camera frame, camera at the origin) with their regions."""
+    standoff = config.pregrasp.standoff
+    max_angle = np.radians(config.refine.max_angle_deg)
+    out: list[PreGrasp] = []
+
+    def make(strategy: str, region: Region) -> PreGrasp:
+        return PreGrasp(strategy=strategy, score=quality.score, preshape=PRESHAPES[strategy],
+                        pose=region.pose(np.zeros(len(region.bounds))), primitive=primitive,
+                        quality=quality, region=region,
+                        region_coords=tuple(0.0 for _ in region.bounds),
+                        segment_id=quality.segment_id)
+
+    if isinstance(primitive, SpherePrimitive):
+        c = primitive.center
+        R = _horizontal_x(c / np.linalg.norm(c), up)
+        out.append(make("sphere", Region("spherical", c, R, primitive.radius + standoff,
+                                         ((-max_angle, max_angle), (-max_angle, max_angle)))))
+    elif isinstance(primitive, CylinderPrimitive):
+        c, u = primitive.center, primitive.axis
+        view = c - (c @ u) * u  # camera -> axis, orthogonal to the axis
+        if np.linalg.norm(view) < 1e-6:
+            return out  # looking straight down the axis: no side to approach
+        z = view / np.linalg.norm(view)
+        half = max(0.0, primitive.height / 2 - config.refine.volume_half_y)
+        for sign in (1.0, -1.0):  # thumb left / right: rotated 180 deg about z
+            R = _frame(z, sign * u)
+            out.append(make("cylinder", Region("cylindrical", c, R, primitive.radius + standoff,
+                                               ((-max_angle, max_angle), (-half, half)), axis=u)))
+    elif isinstance(primitive, BoxPrimitive):
+        n = primitive.normal
+        z = -n
+        for k in (0, 1):  # fingers close across edge pair k: hand y along the other edges
+            along = primitive.rotation[:, 1 - k]
+            width, length = primitive.size[k], primitive.size[1 - k]
+            if width > config.box.max_width:
+                continue
+            half = max(0.0, length / 2 - config.refine.volume_half_y)
+            for sign in (1.0, -1.0):
+                R = _frame(z, sign * along)
+                out.append(make("box", Region("translation", primitive.center, R, standoff,
+                                              ((-half, half),), axis=R[:, 1])))
+    elif isinstance(primitive, DiskPrimitive):
+        z = -primitive.normal
+        R = _horizontal_x(z, up)
+        out.append(make("disk", Region("rotation", primitive.center, R, standoff,
+                                       ((-np.pi, np.pi),), axis=z)))
+    return out
