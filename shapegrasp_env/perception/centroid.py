@@ -72,6 +72,8 @@ def centroid_from_points(points: np.ndarray, valid: np.ndarray, world_T_camera: 
     cc = config.centroid
     if not valid.any():
         return None
+    stride = max(1, int(round(cc.stride * valid.shape[1] / 320)))
+    points, valid = points[::stride, ::stride], valid[::stride, ::stride]
     R, t = world_T_camera[:3, :3], world_T_camera[:3, 3]
     if table_plane is not None:
         plane = np.asarray(table_plane, float)
@@ -106,6 +108,7 @@ def centroid_from_points(points: np.ndarray, valid: np.ndarray, world_T_camera: 
         return None
     sizes = np.bincount(labels.ravel())[1:]
     best = int(np.argmax(sizes))
+    # min_cluster_px counts full-resolution pixels of a 320x240 image
     min_px = max(1, int(round(cc.min_cluster_px * valid.size / (320 * 240))))
     if sizes[best] < min_px:
         return None
@@ -118,7 +121,7 @@ def centroid_from_points(points: np.ndarray, valid: np.ndarray, world_T_camera: 
     pose_c[:3, :3] = _horizontal_x(a, up_c)
     pose_c[:3, 3] = a * (t_near - config.pregrasp.standoff)
     cluster_w = cluster @ R.T + t
-    prim = ClusterPrimitive(center=cluster_w.mean(axis=0), n_points=int(sizes[best]),
+    prim = ClusterPrimitive(center=cluster_w.mean(axis=0), n_points=int(sizes[best]) * stride**2,
                             extent=cluster_w.max(axis=0) - cluster_w.min(axis=0))
     # the baseline has no goodness of fit: its one candidate always scores 1
     return PreGrasp(strategy="centroid", score=1.0, preshape="spherical",

@@ -47,7 +47,7 @@ class SegmentationConfig:
     depth_floor: float = 0.7  # m; below it the depth threshold stays at t_depth * 0.49
     max_segments: int = 40  # per threshold set, the largest first (bounds the fitting time)
     min_segment_px: int = 60  # at 320x240: a 2 cm patch at 1 m is ~36 px; smaller is noise
-    max_points: int = 200  # points per segment handed to RANSAC (uniform sample)
+    max_points: int = 128  # points per segment handed to RANSAC (uniform sample)
     # surface variation of an edge (a crease inside the normal window gives ~0.1-0.3, noise
     # on a smooth surface < 0.06 at 1 m): planar faces are grown back over such rims
     edge_curvature: float = 0.1
@@ -59,7 +59,9 @@ class RansacConfig:
     """Vectorized RANSAC shared by all descriptors."""
 
     seed: int = 0  # seeds the generator when detect() is not given one
-    iterations: int = 64  # hypotheses per segment and model, evaluated as one batch
+    # hypotheses per segment and model, evaluated as one batch: with >= 50 % inliers the
+    # chance that no all-inlier pair is drawn is 0.75^32 = 1e-4
+    iterations: int = 32
     inlier_distance: float = 0.008  # m; deliberately large (paper): hand adaptation absorbs it
     inlier_angle_deg: float = 25.0  # normal vs. model normal; rejects points of other surfaces
     min_inlier_ratio: float = 0.4  # below this the model is not a hypothesis at all
@@ -148,9 +150,10 @@ class RefineConfig:
     volume_half_y: float = 0.04  # palm 0.076 m wide / 2
     volume_z_behind: float = 0.0
     volume_z_extra: float = 0.03  # beyond the primitive's far side: fingertips overshoot
-    grid_steps: int = 9  # coarse grid per angle before the bounded local search
-    max_refined: int = 12  # refine only the best candidates of a frame
-    crop_stride: int = 2  # pixel stride of the point cloud used for the volume tests
+    grid_steps: int = 7  # coarse grid per angle (30 deg apart over +-90) before the local search
+    local_evaluations: int = 8  # objective evaluations of the bounded Powell search
+    max_refined: int = 6  # refine only the best sphere/cylinder candidates of a frame
+    crop_stride: int = 4  # pixel stride of the point cloud used for the volume tests
 
 
 @dataclass(frozen=True)
@@ -158,6 +161,7 @@ class AccessibilityConfig:
     """Free space along the approach: sweep the hand box back from the pre-grasp pose."""
 
     enabled: bool = True
+    stride: int = 5  # pixel stride of the point cloud swept (at 320x240, scaled)
     sweep_length: float = 0.25  # m behind the palm (the arm's approach starts 10 cm back)
     half_x: float = 0.06  # palm 0.076 m + finger knuckles
     half_y: float = 0.04  # palm 0.046 m + margin
@@ -183,10 +187,11 @@ class CentroidConfig:
 
     enabled: bool = True
     plane_distance: float = 0.01  # m; points this close to the support plane are the plane
-    plane_iterations: int = 128
+    stride: int = 2  # pixel stride (at 320x240, scaled) of the clustered image
+    plane_iterations: int = 48
     min_cluster_px: int = 60
     depth_jump: float = 0.03  # m; neighbouring pixels farther apart are different clusters
-    sample_points: int = 3000  # points for the support-plane RANSAC
+    sample_points: int = 800  # points for the support-plane RANSAC
 
 
 @dataclass(frozen=True)

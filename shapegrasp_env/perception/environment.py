@@ -95,7 +95,7 @@ def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.nd
 
     def evaluate(qs: np.ndarray):
         """Cost, g_points and e_surface for (G, dim) region coordinates."""
-        poses = np.stack([region.pose(q) for q in qs])
+        poses = region.poses(qs)
         R, t = poses[:, :3, :3], poses[:, :3, 3]
         local = np.matmul(pts[None] - t[:, None], R)  # (G, n, 3) in the hand frames
         inside = ((np.abs(local[..., 0]) < rc.volume_half_x)
@@ -107,7 +107,7 @@ def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.nd
         e = mean_n / np.maximum(norm, 1e-12)[:, None]
         align = np.einsum("gi,gi->g", -R[:, :, 2], e) * (count > 0)
         frac = np.minimum(1.0, count / max(g_max, 1e-9))
-        dist = np.array([region.distance(q) for q in qs])
+        dist = region.distances(qs)
         cost = -rc.weight * frac * align + rc.angle_cost * dist[:, 0] + rc.shift_cost * dist[:, 1]
         return cost, count, e
 
@@ -120,9 +120,11 @@ def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.nd
     costs, _, _ = evaluate(grid)
     q0 = grid[int(np.argmin(costs))]
     if len(pts) and costs.min() < costs[0]:
+        # bounded local search within one grid cell of the best grid point
+        cell = [(hi - lo) / (rc.grid_steps - 1) if hi > lo else 0.0 for lo, hi in bounds]
+        local = [(max(lo, q - c), min(hi, q + c)) for (lo, hi), q, c in zip(bounds, q0, cell)]
         res = minimize(lambda q: float(evaluate(q[None])[0][0]), q0, method="Powell",
-                       bounds=[(lo, hi) if hi > lo else (0.0, 0.0) for lo, hi in bounds],
-                       options={"maxfev": 30, "xtol": 1e-2, "ftol": 1e-3})
+                       bounds=local, options={"maxfev": rc.local_evaluations, "xtol": 1e-2})
         q_best = res.x if res.fun <= costs.min() else q0
     else:
         q_best = np.zeros(len(bounds))
@@ -144,15 +146,8 @@ def sweep_collisions(poses: np.ndarray, cloud: EnvironmentCloud,
     if len(poses) == 0 or len(cloud.points) == 0:
         return np.zeros(len(poses))
     R, t = poses[:, :3, :3], poses[:, :3, 3]
-    centre = t - R[:, :, 2] * ac.sweep_length / 2
-    reach = np.sqrt(ac.half_x**2 + ac.half_y**2 + (ac.sweep_length / 2) ** 2)
-    counts = np.zeros(len(poses))
-    for i in range(len(poses)):
-        near = np.abs(cloud.points - centre[i]).max(axis=1) < reach
-        if not near.any():
-            continue
-        local = (cloud.points[near] - t[i]) @ R[i]
-        hit = ((np.abs(local[:, 0]) < ac.half_x) & (np.abs(local[:, 1]) < ac.half_y)
-               & (local[:, 2] > -ac.sweep_length) & (local[:, 2] < ac.front_margin))
-        counts[i] = hit.sum() * cloud.pixel_area_scale
+    local = np.matmul(cloud.points[None] - t[:, None], R)  # (P, n, 3) in the hand frames
+    hit = ((np.abs(local[..., 0]) < ac.half_x) & (np.abs(local[..., 1]) < ac.half_y)
+           & (local[..., 2] > -ac.sweep_length) & (local[..., 2] < ac.front_margin))
+    counts = hit.sum(axis=1) * cloud.pixel_area_scale
     return counts

@@ -31,7 +31,8 @@ class BatchFit:
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.einsum("...i,...i->...", a, b)
+    """Dot product over the last axis, broadcasting (faster than einsum on big stacks)."""
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
 
 
 def _normalize(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
@@ -41,33 +43,38 @@ def min_area_rectangle(hull: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
 
 def min_enclosing_circle(xy: np.ndarray) -> tuple[np.ndarray, float]:
     """Smallest circle holding all (n, 2) points (Welzl's incremental algorithm, deterministic
-    order; meant for hull vertices, so n is small)."""
-    pts = [np.asarray(p, float) for p in xy]
+    order; meant for hull vertices, so n is small: plain floats beat numpy here)."""
+    pts = [(float(x), float(y)) for x, y in xy]
+
+    def inside(p, c, r):
+        return math.hypot(p[0] - c[0], p[1] - c[1]) <= r * (1 + 1e-9) + 1e-15
+
     c, r = pts[0], 0.0
     for i in range(1, len(pts)):
-        if np.linalg.norm(pts[i] - c) <= r * (1 + 1e-9):
+        if inside(pts[i], c, r):
             continue
         c, r = pts[i], 0.0
         for j in range(i):
-            if np.linalg.norm(pts[j] - c) <= r * (1 + 1e-9):
+            if inside(pts[j], c, r):
                 continue
-            c = (pts[i] + pts[j]) / 2
-            r = float(np.linalg.norm(pts[i] - c))
+            c = ((pts[i][0] + pts[j][0]) / 2, (pts[i][1] + pts[j][1]) / 2)
+            r = math.hypot(pts[i][0] - c[0], pts[i][1] - c[1])
             for k in range(j):
-                if np.linalg.norm(pts[k] - c) <= r * (1 + 1e-9):
+                if inside(pts[k], c, r):
                     continue
                 cc = _circumcircle(pts[i], pts[j], pts[k])
                 if cc is not None:
                     c, r = cc
-    return c, float(r)
+    return np.array(c, dtype=float), float(r)
 
 
-def _circumcircle(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, float] | None:
+def _circumcircle(a, b, c):
     d = 2 * (a[0] * (b[1] - c[1]) + b[0] * (c[1] - a[1]) + c[0] * (a[1] - b[1]))
     if abs(d) < 1e-18:
         return None
-    aa, bb, cc = a @ a, b @ b, c @ c
+    aa = a[0] ** 2 + a[1] ** 2
+    bb = b[0] ** 2 + b[1] ** 2
+    cc = c[0] ** 2 + c[1] ** 2
     ux = (aa * (b[1] - c[1]) + bb * (c[1] - a[1]) + cc * (a[1] - b[1])) / d
     uy = (aa * (c[0] - b[0]) + bb * (a[0] - c[0]) + cc * (b[0] - a[0])) / d
-    center = np.array([ux, uy])
-    return center, float(np.linalg.norm(a - center))
+    return (ux, uy), math.hypot(a[0] - ux, a[1] - uy)

@@ -128,7 +128,7 @@ class PerceptionPipeline:
                 refined[key] = (pg.region_coords, pg.g_points, pg.g_maxpoints, pg.e_surface)
         lap("refinement")
         if cfg.accessibility.enabled and candidates:
-            acc_stride = max(stride, scaled_px(4, w, ref))
+            acc_stride = scaled_px(cfg.accessibility.stride, w, ref)
             acc_cloud = cloud if acc_stride == stride else environment_cloud(
                 surface, acc_stride, intrinsics.fx, intrinsics.fy)
             hits = sweep_collisions(np.stack([p.pose for p in candidates]), acc_cloud, cfg)
@@ -159,14 +159,23 @@ def _suppress_duplicates(pgs: list[PreGrasp], dist: float = 0.015,
     """Keep the best of near-identical pre-grasps (the soup's threshold sets overlap)."""
     cos_t = np.cos(np.radians(angle_deg))
     kept: list[PreGrasp] = []
+    pos = np.empty((len(pgs), 3))
+    zs = np.empty((len(pgs), 3))
+    ys = np.empty((len(pgs), 3))
+    strat: list[str] = []
     for p in pgs:
-        dup = any(q.strategy == p.strategy
-                  and np.linalg.norm(q.position - p.position) < dist
-                  and q.pose[:3, 2] @ p.pose[:3, 2] > cos_t
-                  and (p.preshape == "spherical" or q.pose[:3, 1] @ p.pose[:3, 1] > cos_t)
-                  for q in kept)
-        if not dup:
-            kept.append(p)
+        n = len(kept)
+        if n:
+            same = np.array([s == p.strategy for s in strat])
+            close = np.linalg.norm(pos[:n] - p.position, axis=1) < dist
+            aligned = zs[:n] @ p.pose[:3, 2] > cos_t
+            if p.preshape != "spherical":
+                aligned &= ys[:n] @ p.pose[:3, 1] > cos_t
+            if np.any(same & close & aligned):
+                continue
+        pos[n], zs[n], ys[n] = p.position, p.pose[:3, 2], p.pose[:3, 1]
+        strat.append(p.strategy)
+        kept.append(p)
     return kept
 
 

@@ -59,7 +59,9 @@ class Region:
         q = np.atleast_1d(np.asarray(q, float))
         R = self.base_rotation
         shift = np.zeros(3)
-        if self.kind == "cylindrical":
+        if not q.any():
+            pass
+        elif self.kind == "cylindrical":
             R = rotation_about(self.axis, q[0]) @ R
             shift = q[1] * self.axis if len(q) > 1 else shift
         elif self.kind == "spherical":
@@ -72,6 +74,44 @@ class Region:
         T[:3, :3] = R
         T[:3, 3] = self.origin + shift - self.offset * R[:, 2]
         return T
+
+    def poses(self, qs: np.ndarray) -> np.ndarray:
+        """(G, 4, 4) hand poses for (G, dim) region coordinates (vectorized ``pose``)."""
+        qs = np.asarray(qs, float).reshape(len(qs), -1)
+        G = len(qs)
+        R0 = self.base_rotation
+        shift = np.zeros((G, 3))
+        if self.kind == "cylindrical":
+            R = rotations_about(self.axis, qs[:, 0]) @ R0
+            if qs.shape[1] > 1:
+                shift = qs[:, 1:2] * self.axis
+        elif self.kind == "spherical":
+            R = rotations_about(R0[:, 0], qs[:, 0]) @ rotations_about(R0[:, 1], qs[:, 1]) @ R0
+        elif self.kind == "translation":
+            R = np.broadcast_to(R0, (G, 3, 3)).copy()
+            shift = qs[:, 0:1] * self.axis
+        else:
+            R = rotations_about(self.axis, qs[:, 0]) @ R0
+        T = np.broadcast_to(np.eye(4), (G, 4, 4)).copy()
+        T[:, :3, :3] = R
+        T[:, :3, 3] = self.origin + shift - self.offset * R[:, :, 2]
+        return T
+
+    def distances(self, qs: np.ndarray) -> np.ndarray:
+        """(G, 2) angular and linear distances from the origin (vectorized ``distance``)."""
+        qs = np.asarray(qs, float).reshape(len(qs), -1)
+        out = np.zeros((len(qs), 2))
+        if self.kind == "cylindrical":
+            out[:, 0] = np.abs(qs[:, 0])
+            if qs.shape[1] > 1:
+                out[:, 1] = np.abs(qs[:, 1])
+        elif self.kind == "spherical":
+            out[:, 0] = np.hypot(qs[:, 0], qs[:, 1])
+        elif self.kind == "translation":
+            out[:, 1] = np.abs(qs[:, 0])
+        else:
+            out[:, 0] = np.abs(qs[:, 0])
+        return out
 
     def distance(self, q) -> tuple[float, float]:
         """(angular, linear) distance of ``q`` from the region origin, for d(g_position, 0)."""
@@ -123,6 +163,15 @@ def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
     a = a / np.linalg.norm(a)
     K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
     return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * (K @ K)
+
+
+def rotations_about(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """(G, 3, 3) Rodrigues rotations about one axis by each angle."""
+    a = np.asarray(axis, float)
+    a = a / np.linalg.norm(a)
+    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    ang = np.asarray(angles, float)[:, None, None]
+    return np.eye(3) + np.sin(ang) * K + (1 - np.cos(ang)) * (K @ K)
 
 
 def _frame(z: np.ndarray, y_hint: np.ndarray) -> np.ndarray:

@@ -62,6 +62,7 @@ def segment_soup(surface: SurfaceImage, threshold_sets: tuple[ThresholdSet, ...]
     """Segments of all threshold sets with at least ``min_segment_px`` pixels (at most
     ``max_segments`` per set, the largest)."""
     segments: list[Segment] = []
+    seen: set[tuple[int, int, int, int]] = set()
     for k, thresholds in enumerate(threshold_sets):
         labels = segment_image(surface, thresholds, depth_floor).ravel()
         counts = np.bincount(labels + 1)[1:]
@@ -78,6 +79,10 @@ def segment_soup(surface: SurfaceImage, threshold_sets: tuple[ThresholdSet, ...]
         starts = np.flatnonzero(np.r_[True, lab_sorted[1:] != lab_sorted[:-1]])
         ends = np.r_[starts[1:], len(lab_sorted)]
         for s, e in zip(starts, ends):
-            segments.append(Segment(pixels=pix_sorted[s:e], threshold_set=k,
-                                    segment_id=len(segments)))
+            pixels = pix_sorted[s:e]
+            key = (len(pixels), int(pixels[0]), int(pixels[-1]), int(pixels[len(pixels) // 2]))
+            if key in seen:  # the same region again from a looser threshold set
+                continue
+            seen.add(key)
+            segments.append(Segment(pixels=pixels, threshold_set=k, segment_id=len(segments)))
     return segments
