@@ -55,6 +55,7 @@ def from_yaml(cls: type[T], path: str | Path) -> T:
 
 def to_dict(config: Any) -> dict[str, Any]:
     """Plain nested dict of a config (tuples as lists), ready for YAML/JSON dumping."""
+
     def plain(value: Any) -> Any:
         if dataclasses.is_dataclass(value) and not isinstance(value, type):
             return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
@@ -121,9 +122,14 @@ def _coerce(hint: Any, value: Any, path: str, current: Any) -> Any:
             raise ConfigError(f"{path}: expected a list, got {type(value).__name__}")
         if len(args) == 2 and args[1] is Ellipsis:
             return tuple(_coerce(args[0], v, f"{path}[{i}]", None) for i, v in enumerate(value))
-        if args and len(args) != len(value):
+        if not args:
+            return tuple(value)
+        if len(args) != len(value):
             raise ConfigError(f"{path}: expected {len(args)} items, got {len(value)}")
-        return tuple(_coerce(a, v, f"{path}[{i}]", None) for i, (a, v) in enumerate(zip(args, value)))
+        return tuple(
+            _coerce(a, v, f"{path}[{i}]", None)
+            for i, (a, v) in enumerate(zip(args, value, strict=True))
+        )
     if origin in (dict, Mapping):
         if not isinstance(value, Mapping):
             raise ConfigError(f"{path}: expected a mapping, got {type(value).__name__}")

@@ -35,8 +35,13 @@ def test_unknown_key_names_the_path() -> None:
 
 @pytest.mark.parametrize(
     ("data", "path"),
-    [({"count": "three"}, "count"), ({"enabled": 1}, "enabled"), ({"inner": {"sizes": 3}}, "inner.sizes"),
-     ({"inner": {"sizes": [0.1, "x"]}}, r"inner.sizes\[1\]"), ({"count": 2.5}, "count")],
+    [
+        ({"count": "three"}, "count"),
+        ({"enabled": 1}, "enabled"),
+        ({"inner": {"sizes": 3}}, "inner.sizes"),
+        ({"inner": {"sizes": [0.1, "x"]}}, r"inner.sizes\[1\]"),
+        ({"count": 2.5}, "count"),
+    ],
 )
 def test_wrong_type_names_the_path(data: dict, path: str) -> None:
     with pytest.raises(ConfigError, match=path):

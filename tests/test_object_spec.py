@@ -24,11 +24,14 @@ def test_mass_is_shared_by_volume_and_friction_applied() -> None:
     # The bigger sphere (8x the volume) pulls the centre of mass toward itself.
     assert model.body_ipos[body][2] == pytest.approx(0.1 * 8 / 9, rel=1e-6)
     np.testing.assert_allclose(model.geom_friction[[g0, g1], 0], 0.3)
+    assert (model.geom_condim[[g0, g1]] == 6).all()  # rolling resistance against the table
 
 
 def test_convex_mesh_geom_compiles() -> None:
     rng = np.random.default_rng(1)
-    obj = ObjectSpec("rock", (GeomSpec("mesh", vertices=rng.uniform(-0.03, 0.03, (40, 3))),), mass=0.2)
+    obj = ObjectSpec(
+        "rock", (GeomSpec("mesh", vertices=rng.uniform(-0.03, 0.03, (40, 3))),), mass=0.2
+    )
     spec = mujoco.MjSpec()
     add_object(spec, obj, (0.0, 0.0, 0.0))
     assert spec.compile().nmesh == 1
@@ -36,8 +39,13 @@ def test_convex_mesh_geom_compiles() -> None:
 
 @pytest.mark.parametrize(
     "make",
-    [lambda: GeomSpec("cone", (0.1,)), lambda: GeomSpec("sphere", (-0.1,)), lambda: GeomSpec("mesh"),
-     lambda: ObjectSpec("x", (), 1.0), lambda: ObjectSpec("x", (GeomSpec("box", (0.1, 0.1, 0.1)),), 0.0)],
+    [
+        lambda: GeomSpec("cone", (0.1,)),
+        lambda: GeomSpec("sphere", (-0.1,)),
+        lambda: GeomSpec("mesh"),
+        lambda: ObjectSpec("x", (), 1.0),
+        lambda: ObjectSpec("x", (GeomSpec("box", (0.1, 0.1, 0.1)),), 0.0),
+    ],
 )
 def test_invalid_specs_are_rejected(make) -> None:
     with pytest.raises(ValueError):

@@ -20,11 +20,15 @@ class CameraIntrinsics:
     height: int
 
     @classmethod
-    def from_fov(cls, width: int, height: int, fov_x_deg: float, fov_y_deg: float) -> CameraIntrinsics:
+    def from_fov(
+        cls, width: int, height: int, fov_x_deg: float, fov_y_deg: float
+    ) -> CameraIntrinsics:
         """Intrinsics with the principal point at the image centre and the given full FOVs."""
         fx = (width / 2.0) / math.tan(math.radians(fov_x_deg) / 2.0)
         fy = (height / 2.0) / math.tan(math.radians(fov_y_deg) / 2.0)
-        return cls(fx=fx, fy=fy, cx=(width - 1) / 2.0, cy=(height - 1) / 2.0, width=width, height=height)
+        return cls(
+            fx=fx, fy=fy, cx=(width - 1) / 2.0, cy=(height - 1) / 2.0, width=width, height=height
+        )
 
     @property
     def matrix(self) -> np.ndarray:
@@ -36,4 +40,6 @@ class CameraIntrinsics:
         u = np.arange(self.width, dtype=np.float64)
         v = np.arange(self.height, dtype=np.float64)
         uu, vv = np.meshgrid(u, v)
-        return np.stack([(uu - self.cx) / self.fx, (vv - self.cy) / self.fy, np.ones_like(uu)], axis=-1)
+        return np.stack(
+            [(uu - self.cx) / self.fx, (vv - self.cy) / self.fy, np.ones_like(uu)], axis=-1
+        )

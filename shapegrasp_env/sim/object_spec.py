@@ -15,6 +15,15 @@ import numpy as np
 
 GEOM_KINDS = ("sphere", "cylinder", "box", "capsule", "ellipsoid", "mesh")
 
+# Object contacts with the table and with each other use condim 6, so rolling resistance acts:
+# without it a round object set down slightly off its rest pose rolls on for seconds. The
+# rolling coefficient is a length (m): resisting torque = ROLLING_FRICTION_M * normal force,
+# ~1 mm for fruit/balls on wood (order of magnitude of rolling-resistance lengths for soft
+# objects). Hand-object contacts are explicit pairs with their own settings (sim/scene.py).
+TORSIONAL_FRICTION_M = 0.005
+ROLLING_FRICTION_M = 0.001
+OBJECT_CONDIM = 6
+
 _MJ_GEOM = {
     "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
     "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
@@ -45,7 +54,11 @@ class GeomSpec:
         if self.kind not in GEOM_KINDS:
             raise ValueError(f"geom kind {self.kind!r} is not one of {GEOM_KINDS}")
         if self.kind == "mesh":
-            if self.vertices is None or np.asarray(self.vertices).ndim != 2 or len(self.vertices) < 4:
+            if (
+                self.vertices is None
+                or np.asarray(self.vertices).ndim != 2
+                or len(self.vertices) < 4
+            ):
                 raise ValueError("a mesh geom needs at least 4 vertices as an (N, 3) array")
         elif not self.size or any(s <= 0 or not math.isfinite(s) for s in self.size):
             raise ValueError(f"{self.kind} geom needs positive finite sizes, got {self.size}")
@@ -85,7 +98,9 @@ class ObjectSpec:
         if not (self.mass > 0 and math.isfinite(self.mass)):
             raise ValueError(f"object {self.name!r}: mass must be positive, got {self.mass}")
         if not (self.friction > 0 and math.isfinite(self.friction)):
-            raise ValueError(f"object {self.name!r}: friction must be positive, got {self.friction}")
+            raise ValueError(
+                f"object {self.name!r}: friction must be positive, got {self.friction}"
+            )
 
 
 def add_object(
@@ -101,18 +116,21 @@ def add_object(
     the geoms by volume so the inertia follows the shape.
     """
     name = body_name or obj.name
-    body = spec.worldbody.add_body(name=name, pos=list(map(float, pos)), quat=list(map(float, quat)))
+    body = spec.worldbody.add_body(
+        name=name, pos=list(map(float, pos)), quat=list(map(float, quat))
+    )
     body.add_freejoint(name=f"{name}/free")
     volumes = np.array([g.volume() for g in obj.geoms])
     masses = obj.mass * volumes / volumes.sum()
-    for i, (geom, mass) in enumerate(zip(obj.geoms, masses)):
+    for i, (geom, mass) in enumerate(zip(obj.geoms, masses, strict=True)):
         kwargs = dict(
             name=f"{name}/g{i}",
             type=_MJ_GEOM[geom.kind],
             pos=list(geom.pos),
             quat=list(geom.quat),
             mass=float(mass),
-            friction=[obj.friction, 0.005, 0.0001],
+            friction=[obj.friction, TORSIONAL_FRICTION_M, ROLLING_FRICTION_M],
+            condim=OBJECT_CONDIM,
             rgba=list(obj.rgba),
         )
         if geom.kind == "mesh":

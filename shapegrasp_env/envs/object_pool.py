@@ -1,0 +1,122 @@
+"""Which objects an episode can use, and where they are put (seeded by the env's RNG)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from shapegrasp_env.envs.config import ScenarioConfig
+from shapegrasp_env.sim import placement
+from shapegrasp_env.sim.generator import generate_objects
+from shapegrasp_env.sim.mesh_loader import load_objects_dir
+from shapegrasp_env.sim.object_spec import ObjectSpec
+from shapegrasp_env.sim.objects import get_object, lowest_point, named_objects, object_points
+from shapegrasp_env.sim.scene import OBJECT_SITE_XY, TABLE_TOP_Z, TRIPOD_TOP_Z, PlacedObject
+
+CLUTTER_RADIUS_M = 0.14  # clutter objects are spread within this radius of the object site
+REST_GAP_M = 0.001  # objects are put this far above the surface, then settle
+
+
+@dataclass(frozen=True)
+class ObjectPool:
+    """The object set of a scenario: named, generated or user meshes."""
+
+    objects: tuple[ObjectSpec, ...]
+    source: str
+
+    @classmethod
+    def from_config(cls, config: ScenarioConfig) -> ObjectPool:
+        if config.objects_dir is not None:
+            objs = load_objects_dir(config.objects_dir)
+            source = f"dir:{config.objects_dir}"
+        elif config.procedural > 0:
+            objs = generate_objects(config.procedural, config.procedural_seed)
+            source = f"procedural:{config.procedural}@{config.procedural_seed}"
+        elif config.objects:
+            objs = [get_object(name) for name in config.objects]
+            source = "named:" + ",".join(config.objects)
+        else:
+            objs = list(named_objects().values())
+            source = "named:all"
+        if not objs:
+            raise ValueError(f"the object set {source!r} is empty")
+        return cls(objects=tuple(objs), source=source)
+
+    @property
+    def names(self) -> list[str]:
+        return [o.name for o in self.objects]
+
+    def by_name(self, name: str) -> ObjectSpec:
+        for obj in self.objects:
+            if obj.name == name:
+                return obj
+        raise ValueError(
+            f"object {name!r} is not in this env's object set; choose from {self.names}"
+        )
+
+    def place(
+        self, kind: str, rng: np.random.Generator, options: dict[str, Any], config: ScenarioConfig
+    ) -> list[PlacedObject]:
+        """The episode's objects in their initial poses."""
+        mode = options.get("placement", config.placement)
+        if kind == "clutter":
+            chosen = self._choose_many(rng, options.get("object"), config.clutter_objects)
+            return self._spread(chosen, rng, mode)
+        name = options.get("object")
+        if name is not None and not isinstance(name, str):
+            raise ValueError(f"options['object'] must be one object name, got {name!r}")
+        obj = self.by_name(name) if name else self.objects[int(rng.integers(len(self.objects)))]
+        surface = TRIPOD_TOP_Z if kind == "tripod" else TABLE_TOP_Z
+        pos, quat = placement.sample_pose(obj, rng, surface, OBJECT_SITE_XY, mode=mode)
+        if "quat" in options:
+            quat = _unit_quat(options["quat"])
+            pos = np.array([*OBJECT_SITE_XY, surface + REST_GAP_M - lowest_point(obj, quat)])
+        return [PlacedObject(obj, tuple(pos), tuple(quat))]
+
+    def _choose_many(
+        self, rng: np.random.Generator, names: Sequence[str] | None, count: int
+    ) -> list[ObjectSpec]:
+        if names:
+            if isinstance(names, str):
+                names = [names]
+            return [self.by_name(n) for n in names]
+        replace = count > len(self.objects)
+        idx = rng.choice(len(self.objects), size=count, replace=replace)
+        return [self.objects[int(i)] for i in idx]
+
+    def _spread(
+        self, objs: list[ObjectSpec], rng: np.random.Generator, mode: str
+    ) -> list[PlacedObject]:
+        """Non-overlapping positions around the object site (rejection sampling on radii)."""
+        placed: list[PlacedObject] = []
+        centres: list[tuple[np.ndarray, float]] = []
+        for i, obj in enumerate(objs):
+            radius = float(np.linalg.norm(object_points(obj), axis=1).max())
+            for _ in range(200):
+                xy = np.asarray(OBJECT_SITE_XY) + rng.uniform(
+                    -CLUTTER_RADIUS_M, CLUTTER_RADIUS_M, 2
+                )
+                if all(np.linalg.norm(xy - c) > radius + r + 0.01 for c, r in centres):
+                    break
+            else:
+                raise ValueError(f"could not place {len(objs)} objects without overlap")
+            pos, quat = placement.sample_pose(obj, rng, TABLE_TOP_Z, tuple(xy), mode=mode)
+            centres.append((xy, radius))
+            placed.append(PlacedObject(_renamed(obj, f"{obj.name}_{i}"), tuple(pos), tuple(quat)))
+        return placed
+
+
+def _renamed(obj: ObjectSpec, name: str) -> ObjectSpec:
+    from dataclasses import replace
+
+    return replace(obj, name=name)
+
+
+def _unit_quat(quat: Any) -> np.ndarray:
+    q = np.asarray(quat, dtype=float)
+    if q.shape != (4,) or not np.all(np.isfinite(q)) or np.linalg.norm(q) < 1e-9:
+        raise ValueError(f"options['quat'] must be 4 finite numbers (w, x, y, z), got {quat!r}")
+    return q / np.linalg.norm(q)

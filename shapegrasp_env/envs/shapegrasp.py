@@ -1,0 +1,486 @@
+"""The Gymnasium environments: the paper's grasping protocol as episodes.
+
+One class, ``ShapeGraspEnv``, runs all three scenarios; ``TripodEnv``, ``TableEnv`` and
+``ClutterEnv`` fix the scene and carry the documentation of each id.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from shapegrasp_env.envs.candidates import (
+    CANDIDATE_FEATURES,
+    FEATURE_HIGH,
+    FEATURE_LOW,
+    STRATEGIES,
+    CandidateTable,
+    build_table,
+)
+from shapegrasp_env.envs.config import ScenarioConfig, scenario_config
+from shapegrasp_env.envs.object_pool import ObjectPool
+from shapegrasp_env.envs.timings import StageTimings
+from shapegrasp_env.perception import HypothesisTracker, PerceptionPipeline, centroid_pregrasp
+from shapegrasp_env.sim import arm, physics, placement
+from shapegrasp_env.sim import scene as scene_mod
+from shapegrasp_env.sim import trial as trial_mod
+from shapegrasp_env.sim.hand import HandController
+from shapegrasp_env.sim.physics import SimulationError
+from shapegrasp_env.sim.sensor import DepthFrame, DepthSensor
+from shapegrasp_env.sim.viewpoints import UnreachableViewpoint, observe_from, paper_viewpoints
+
+MAX_PLACEMENT_TRIES = 5
+
+
+class ShapeGraspEnv(gym.Env):
+    """Shared implementation of the ShapeGrasp environments (see the subclasses' docs)."""
+
+    metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 10}
+    scene_kind: str = "table"
+
+    def __init__(self, render_mode: str | None = None, fast: bool = False, **kwargs: Any) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']}"
+            )
+        self.render_mode = render_mode
+        self.config: ScenarioConfig = scenario_config(self.scene_kind, fast=fast, **kwargs)
+        cfg = self.config
+        self.pool = ObjectPool.from_config(cfg)
+        self.n_slots = len(STRATEGIES) * cfg.slots_per_strategy
+        self.candidate_features = CANDIDATE_FEATURES
+        self.next_viewpoint_action = self.n_slots
+        self.action_space = spaces.Discrete(self.n_slots + 1)
+        self.observation_space = spaces.Dict(
+            {
+                "depth": spaces.Box(
+                    0.0, cfg.sensor.max_range, (cfg.sensor.height, cfg.sensor.width), np.float32
+                ),
+                "candidates": spaces.Box(
+                    np.tile(FEATURE_LOW, (self.n_slots, 1)),
+                    np.tile(FEATURE_HIGH, (self.n_slots, 1)),
+                    dtype=np.float32,
+                ),
+                "action_mask": spaces.Box(0, 1, (self.n_slots + 1,), np.int8),
+            }
+        )
+        self.pipeline = PerceptionPipeline(cfg.perception)
+        self._scene: scene_mod.Scene | None = None
+        self._sensor: DepthSensor | None = None
+        self._table: CandidateTable | None = None
+        self._frame: DepthFrame | None = None
+        self._viewer = None
+        self._renderer: mujoco.Renderer | None = None
+        self._placed: list[scene_mod.PlacedObject] = []
+        self._remaining: list[str] = []
+        self._viewpoint = 0
+        self._attempts = 0
+        self._sim_time = 0.0
+        self._timings: dict[str, float] = {}
+        self._unreachable_viewpoint = False
+
+    # ----------------------------------------------------------------------------- episode
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Build the episode's scene, settle the objects and observe from the first viewpoint.
+
+        ``options`` (all optional): ``object`` (a name in the object set; clutter: a list),
+        ``placement`` ("upright", "lying", "random"), ``quat`` (w, x, y, z object orientation,
+        overrides placement; single-object scenes only), ``viewpoint`` (starting index).
+        """
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = set(options) - {"object", "placement", "quat", "viewpoint"}
+        if unknown:
+            raise ValueError(
+                f"unknown reset option(s) {sorted(unknown)}; valid: object, "
+                "placement, quat, viewpoint"
+            )
+        t0 = time.perf_counter()
+        self._close_scene()
+        self._scene = self._settled_scene(options)
+        scene = self._scene
+        self._sensor = DepthSensor(scene.model, self.config.sensor)
+        self._remaining = list(scene.object_bodies)
+        target = np.mean([scene.object_pos(b) for b in self._remaining], axis=0)
+        self._viewpoints = paper_viewpoints(target)[: self.config.n_viewpoints]
+        start = int(options.get("viewpoint", 0))
+        if not 0 <= start < len(self._viewpoints):
+            raise ValueError(f"viewpoint must be in [0, {len(self._viewpoints) - 1}], got {start}")
+        self._viewpoint = start
+        self._attempts = 0
+        self._sim_time = 0.0
+        self._timings = {"reset_ms": (time.perf_counter() - t0) * 1e3}
+        obs = self._observe()
+        return obs, self._info()
+
+    def _settled_scene(self, options: dict[str, Any]) -> scene_mod.Scene:
+        """Build the scene and let the objects come to rest, the arm servoing at home.
+
+        A sampled pose that does not come to rest (a ball rolling off, say) is drawn again, up
+        to ``MAX_PLACEMENT_TRIES`` times; a pose given in ``options`` is not redrawn.
+        """
+        tries = 1 if "quat" in options else MAX_PLACEMENT_TRIES
+        for attempt in range(tries):
+            self._placed = self.pool.place(self.scene_kind, self.np_random, options, self.config)
+            scene = scene_mod.build_scene(self.scene_kind, self._placed, self._scene_config())
+            controller = arm.ArmController(scene)
+            controller.hold_joints(scene.arm_q)
+
+            def servo_step(model, data, n, controller=controller) -> None:
+                controller.update()
+                physics.step(model, data, n)
+
+            try:
+                placement.settle(scene.model, scene.data, scene.object_bodies, step=servo_step)
+                return scene
+            except placement.SettleError:
+                if attempt + 1 == tries:
+                    raise
+        raise AssertionError("unreachable")
+
+    def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        if self._scene is None:
+            raise RuntimeError("call reset() before step()")
+        action = self._check_action(action)
+        self._timings = {}
+        if action == self.next_viewpoint_action:
+            return self._next_viewpoint()
+        pregrasp = self._table.slots[action]
+        self._attempts += 1
+        if pregrasp is None:
+            outcome_info = {"invalid_action": True, "success": False, "reason": "empty_slot"}
+            terminated, truncated = self._after_attempt(success=False)
+            return self._obs(), 0.0, terminated, truncated, self._info(outcome=outcome_info)
+        t0 = time.perf_counter()
+        object_body = self._target_body(pregrasp)
+        outcome = trial_mod.run_grasp_trial(
+            self._scene, pregrasp.pose, pregrasp.preshape, self._trial_config(), object_body
+        )
+        self._timings["trial_ms"] = (time.perf_counter() - t0) * 1e3
+        self._sim_time += outcome.sim_time
+        outcome_info = {
+            "invalid_action": False,
+            "success": bool(outcome.success),
+            "reason": outcome.reason,
+            "strategy": pregrasp.strategy,
+            "score": float(pregrasp.score),
+            "slot": int(action),
+            "lift_height": float(outcome.lift_height),
+            "sim_time": float(outcome.sim_time),
+            "object": outcome.object_body,
+        }
+        if outcome.success and outcome.object_body in self._remaining:
+            self._remaining.remove(outcome.object_body)
+            if self.scene_kind == "clutter":
+                self._drop_in_bin(outcome.object_body)
+        terminated, truncated = self._after_attempt(success=outcome.success)
+        return self._obs(), float(outcome.success), terminated, truncated, self._info(outcome_info)
+
+    def action_masks(self) -> np.ndarray:
+        """Valid actions as a bool array (sb3-contrib MaskablePPO convention)."""
+        if self._table is None:
+            mask = np.zeros(self.n_slots + 1, dtype=bool)
+            mask[-1] = True
+            return mask
+        return self._table.mask.astype(bool)
+
+    # ------------------------------------------------------------------------------ pieces
+    def _check_action(self, action: Any) -> int:
+        try:
+            value = int(np.asarray(action).item())
+        except (TypeError, ValueError) as exc:
+            raise ValueError(
+                f"action must be an integer in [0, {self.n_slots}], got {action!r}"
+            ) from exc
+        if not self.action_space.contains(value) or value != np.asarray(action).item():
+            raise ValueError(f"action {action!r} is outside Discrete({self.n_slots + 1})")
+        return value
+
+    def _after_attempt(self, success: bool) -> tuple[bool, bool]:
+        """(terminated, truncated) after a grasp attempt; clutter re-observes the scene."""
+        if self.scene_kind != "clutter":
+            return True, False
+        if not self._remaining:
+            return True, False
+        if self._attempts >= self.config.max_attempts:
+            return False, True
+        self._observe()
+        return False, False
+
+    def _next_viewpoint(self):
+        if self._viewpoint + 1 >= len(self._viewpoints):
+            return self._obs(), 0.0, False, True, self._info()
+        self._viewpoint += 1
+        obs = self._observe()
+        return obs, 0.0, False, False, self._info()
+
+    def _observe(self) -> dict[str, np.ndarray]:
+        """Move to the current viewpoint, watch for ``observe_s``, fill the candidate table."""
+        cfg = self.config
+        scene, sensor = self._scene, self._sensor
+        t0 = time.perf_counter()
+        pose = self._viewpoints[self._viewpoint]
+        self._unreachable_viewpoint = False
+        try:
+            frame = observe_from(scene, sensor, pose, self.np_random)
+        except (UnreachableViewpoint, SimulationError):
+            self._unreachable_viewpoint = True
+            frame = sensor.capture(scene.data, self.np_random)
+        self._timings["move_ms"] = (time.perf_counter() - t0) * 1e3
+        tracker = HypothesisTracker(cfg.perception.tracking)
+        perceive_ms = sensor_ms = 0.0
+        dt = 1.0 / cfg.sensor_hz
+        stable = []
+        for i in range(cfg.frames_per_viewpoint):
+            if i > 0:
+                self._hold_still(dt)
+                t1 = time.perf_counter()
+                frame = sensor.capture(scene.data, self.np_random)
+                sensor_ms += (time.perf_counter() - t1) * 1e3
+            t1 = time.perf_counter()
+            det = self.pipeline.detect(
+                frame.depth, frame.intrinsics, frame.world_T_camera, rng=self.np_random
+            )
+            stable = tracker.update(det.pregrasps, timestamp=i * dt)
+            perceive_ms += (time.perf_counter() - t1) * 1e3
+        self._sim_time += cfg.frames_per_viewpoint * dt
+        centroid = centroid_pregrasp(
+            frame.depth,
+            frame.intrinsics,
+            frame.world_T_camera,
+            config=cfg.perception,
+            rng=self.np_random,
+        )
+        candidates = list(stable) + ([centroid] if centroid is not None else [])
+        self._frame = frame
+        self._table = build_table(
+            candidates,
+            cfg.slots_per_strategy,
+            object_site=np.array([*scene_mod.OBJECT_SITE_XY, scene_mod.TABLE_TOP_Z]),
+            camera_position=frame.world_T_camera[:3, 3],
+            viewpoint_fraction=self._viewpoint / max(1, cfg.n_viewpoints - 1),
+        )
+        self._timings.update(
+            sensor_ms=sensor_ms,
+            perception_ms=perceive_ms,
+            observe_total_ms=(time.perf_counter() - t0) * 1e3,
+        )
+        return self._obs()
+
+    def _drop_in_bin(self, body: str) -> None:
+        """Take a lifted object out of the scene (as if dropped into a bin) and open the hand.
+
+        The object stops colliding and floats (gravity compensated) at a parking spot beside
+        the robot, so it cannot disturb the next decisions; the hand opens with its own motors.
+        """
+        scene = self._scene
+        model, data = scene.model, scene.data
+        body_id = model.body(body).id
+        geoms = scene.object_geoms[body]
+        model.geom_contype[geoms] = 0
+        model.geom_conaffinity[geoms] = 0
+        model.body_gravcomp[body_id] = 1.0
+        qadr = model.jnt_qposadr[model.body_jntadr[body_id]]
+        dadr = model.jnt_dofadr[model.body_jntadr[body_id]]
+        parked = len(scene.object_bodies) - len(self._remaining)
+        data.qpos[qadr : qadr + 3] = (-0.6, -0.6 + 0.25 * parked, 0.3)
+        data.qvel[dadr : dadr + 6] = 0.0
+        hand = HandController(model, data, scene.config.hand)
+        hand.open()
+        mujoco.mj_forward(model, data)
+        self._hold_still(0.5)
+
+    def _hold_still(self, seconds: float) -> None:
+        """Let ``seconds`` of physics pass with the arm servoing where it is."""
+        controller = arm.ArmController(self._scene)
+        controller.hold_joints(self._scene.arm_q)
+        arm.run_control(self._scene, controller, seconds)
+
+    def _obs(self) -> dict[str, np.ndarray]:
+        depth = np.nan_to_num(self._frame.depth, nan=0.0).astype(np.float32)
+        return {
+            "depth": np.clip(depth, 0.0, self.config.sensor.max_range),
+            "candidates": self._table.features.copy(),
+            "action_mask": self._table.mask.copy(),
+        }
+
+    def _info(self, outcome: dict[str, Any] | None = None) -> dict[str, Any]:
+        info: dict[str, Any] = {
+            "viewpoint": self._viewpoint,
+            "unreachable_viewpoint": self._unreachable_viewpoint,
+            "candidates": self._table.describe() if self._table is not None else [],
+            "objects": [p.spec.name for p in self._placed],
+            "objects_remaining": len(self._remaining),
+            "attempts": self._attempts,
+            "sim_time": self._sim_time,
+            "timings_ms": StageTimings(self._timings),
+        }
+        if outcome is not None:
+            info["outcome"] = outcome
+            info["invalid_action"] = outcome["invalid_action"]
+        return info
+
+    def _target_body(self, pregrasp) -> str | None:
+        """The remaining object nearest the pre-grasp's primitive (None lets the trial decide)."""
+        if len(self._remaining) == 1:
+            return self._remaining[0]
+        centre = getattr(pregrasp.primitive, "center", pregrasp.pose[:3, 3])
+        dists = [np.linalg.norm(self._scene.object_pos(b) - centre) for b in self._remaining]
+        return self._remaining[int(np.argmin(dists))] if dists else None
+
+    def _scene_config(self) -> scene_mod.SceneConfig:
+        return scene_mod.SceneConfig()
+
+    def _trial_config(self) -> trial_mod.TrialConfig:
+        return trial_mod.TrialConfig(hold_s=self.config.hold_s, lift_height=self.config.lift_height)
+
+    # ----------------------------------------------------------------------------- render
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode")
+            return None
+        if self._scene is None:
+            raise RuntimeError("call reset() before render()")
+        if self.render_mode == "depth_array":
+            return self._obs()["depth"]
+        if self.render_mode == "rgb_array":
+            return self._render_rgb()
+        if self._viewer is None:
+            import mujoco.viewer
+
+            self._viewer = mujoco.viewer.launch_passive(self._scene.model, self._scene.data)
+        self._viewer.sync()
+        return None
+
+    def _render_rgb(self) -> np.ndarray:
+        try:
+            if self._renderer is None:
+                self._renderer = mujoco.Renderer(
+                    self._scene.model, self.config.render_height, self.config.render_width
+                )
+        except Exception as exc:  # MuJoCo raises plain Exceptions when no GL context exists
+            raise RuntimeError(
+                "render_mode='rgb_array' needs an OpenGL context; on a machine without a screen "
+                "set MUJOCO_GL=egl (or osmesa) before importing mujoco. Original error: "
+                f"{exc}"
+            ) from exc
+        self._renderer.update_scene(self._scene.data, camera="scene")
+        return self._renderer.render().copy()
+
+    def _close_scene(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+        self._scene = None
+        self._sensor = None
+
+    def close(self) -> None:
+        self._close_scene()
+        super().close()
+
+
+_COMMON_DOC = """
+    ## Action Space
+    ``Discrete(K + 1)``, K = 5 * ``slots_per_strategy`` (default 15). Slots are grouped by
+    strategy in the order ``("sphere", "cylinder", "box", "disk", "centroid")``, best score
+    first within a strategy. Action ``a < K`` executes the pre-grasp of slot ``a`` as a grasp
+    trial in physics; action ``K`` moves the wrist sensor to the next viewpoint. Use
+    ``action_masks()`` (True = valid) or ``obs["action_mask"]``: an empty slot is a failed
+    attempt (``info["invalid_action"] = True``); an action outside the space raises ValueError.
+
+    ## Observation Space
+    ``Dict``: ``"depth"`` ``Box(0, max_range, (240, 320), float32)`` (the wrist sensor's last
+    frame, metres, 0 = no reading); ``"candidates"`` ``Box(low, high, (K, F), float32)``, one
+    row per slot, zeros where empty, columns named in ``env.unwrapped.candidate_features``;
+    ``"action_mask"`` ``Box(0, 1, (K + 1,), int8)``.
+
+    ## Rewards
+    1.0 when the executed grasp lifts the object 30 cm and still holds it after the 10 s hold;
+    0.0 otherwise (failed trial, empty slot, viewpoint change).
+
+    ## Episode End
+    Tripod / Table: terminated after the first grasp attempt; truncated when "next viewpoint"
+    is chosen at the last viewpoint. Clutter: terminated when the table is clear; truncated after
+    ``max_attempts`` attempts or "next viewpoint" at the last viewpoint.
+
+    ## Arguments
+    ``gym.make(id, render_mode=None, fast=False, **overrides)``: ``render_mode`` is one of
+    "human" (MuJoCo viewer), "rgb_array" (scene camera; needs OpenGL, e.g. ``MUJOCO_GL=egl``),
+    "depth_array" (the wrist sensor). ``fast=True`` selects the learning configuration (0.6 s
+    observation at 5 Hz instead of 3 s at 10 Hz, same physics). Any field of
+    ``shapegrasp_env.envs.config.ScenarioConfig`` can be overridden: ``objects``,
+    ``procedural``, ``procedural_seed``, ``objects_dir``, ``placement``, ``n_viewpoints``,
+    ``slots_per_strategy``, ``observe_s``, ``sensor_hz``, ``hold_s``, ``sensor={...}``,
+    ``perception={...}`` (e.g. ``perception={"refine": {"enabled": False}}`` for the ablation).
+    ``reset(seed=..., options={"object": name, "placement": "upright"|"lying"|"random",
+    "quat": (w, x, y, z), "viewpoint": i})`` chooses the episode exactly (the paper's protocol);
+    without options they are drawn from ``self.np_random``.
+
+    ## Version History
+    * v0: initial version.
+"""
+
+
+class TripodEnv(ShapeGraspEnv):
+    __doc__ = (
+        """ShapeGrasp-Tripod-v0: grasp one unknown object held on a sticky tripod.
+
+    ## Description
+    The paper's experiment A (hand/object shape match without environmental constraints): a
+    PUMA 560 with a Barrett BH8-262 and a wrist depth sensor observes one object resting on a
+    thin sticky post, perceives it with the four shape descriptors (segment soup + RANSAC) and
+    the centroid baseline, and the agent picks which pre-grasp to execute.
+
+    ## Starting State
+    One object of the set, in a seeded pose on the tripod's top, settled; the arm at the first
+    viewpoint of the five (Fig. 7), after a full observation.
+    """
+        + _COMMON_DOC
+    )
+    scene_kind = "tripod"
+
+
+class TableEnv(ShapeGraspEnv):
+    __doc__ = (
+        """ShapeGrasp-Table-v0: grasp one unknown object from a table top.
+
+    ## Description
+    The paper's experiment B (simple environmental constraints): as the tripod scenario, but the
+    object lies on a table, which the hand may use (fingertips sliding along it) and which the
+    environment-constraint refinement exploits to choose pre-grasp poses.
+
+    ## Starting State
+    One object in a seeded pose (upright, lying or rotated) on the table, settled; the arm at
+    the starting viewpoint (``options["viewpoint"]``, default 0) after a full observation.
+    """
+        + _COMMON_DOC
+    )
+    scene_kind = "table"
+
+
+class ClutterEnv(ShapeGraspEnv):
+    __doc__ = (
+        """ShapeGrasp-Clutter-v0: clear a table of several unknown objects.
+
+    ## Description
+    The paper's experiment C (complex environmental constraints): several objects (default 5)
+    on the table. A successful grasp removes the lifted object from the scene (as if dropped
+    into a bin) and the scene is observed again; the agent decides again.
+
+    ## Starting State
+    ``clutter_objects`` objects at seeded, non-overlapping positions around the object site,
+    settled; the arm at the starting viewpoint after a full observation.
+    """
+        + _COMMON_DOC
+    )
+    scene_kind = "clutter"
