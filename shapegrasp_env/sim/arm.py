@@ -57,19 +57,15 @@ class ArmConfig:
 
 def rotation_error(R_target: np.ndarray, R: np.ndarray) -> np.ndarray:
     """World-frame rotation vector taking ``R`` to ``R_target``."""
-    Re = R_target @ R.T
-    cos = max(-1.0, min(1.0, (np.trace(Re) - 1.0) * 0.5))
-    angle = math.acos(cos)
-    axis = np.array([Re[2, 1] - Re[1, 2], Re[0, 2] - Re[2, 0], Re[1, 0] - Re[0, 1]])
-    s = np.linalg.norm(axis)
-    if angle < 1e-9:
-        return 0.5 * axis
-    if s < 1e-9:  # angle ~ pi: axis from the symmetric part
-        sym = (Re + np.eye(3)) * 0.5
-        axis = sym[np.argmax(np.diag(sym))]
-        axis = axis / np.linalg.norm(axis)
-        return axis * angle
-    return axis / s * angle
+    qt, q, qe, out = np.empty(4), np.empty(4), np.empty(4), np.empty(3)
+    mujoco.mju_mat2Quat(qt, np.ascontiguousarray(R_target, dtype=float).ravel())
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).ravel())
+    mujoco.mju_negQuat(q, q)
+    mujoco.mju_mulQuat(qe, qt, q)
+    if qe[0] < 0:
+        qe *= -1.0
+    mujoco.mju_quat2Vel(out, qe, 1.0)
+    return out
 
 
 def pose_error(T_target: np.ndarray, pos: np.ndarray, R: np.ndarray) -> np.ndarray:
@@ -113,6 +109,7 @@ def solve_ik(scene, world_T_target: np.ndarray, site: str = "palm",
         if (k == 1 and best is not None) or found >= n_candidates:
             break
         q = np.clip(np.asarray(seed, dtype=float), lo, hi)
+        best_err, stalled = math.inf, 0
         for _ in range(max_iter):
             d.qpos[scene.arm_qadr] = q
             mujoco.mj_kinematics(m, d)
@@ -123,6 +120,12 @@ def solve_ik(scene, world_T_target: np.ndarray, site: str = "palm",
                 dist = float(np.abs(q - q_ref).sum())
                 if dist < best_dist:
                     best, best_dist = q.copy(), dist
+                break
+            # give up on a seed that stopped improving (stuck at a joint limit / out of reach)
+            e_norm = float(np.linalg.norm(err[:3]) + 0.1 * np.linalg.norm(err[3:]))
+            stalled = 0 if e_norm < 0.98 * best_err else stalled + 1
+            best_err = min(best_err, e_norm)
+            if stalled > 8:
                 break
             mujoco.mj_jacSite(m, d, jacp, jacr, site_id)
             J = np.vstack([jacp[:, scene.arm_dofadr], jacr[:, scene.arm_dofadr]])

@@ -4,8 +4,8 @@ Each finger has one motor that drives its inner and outer joint through the Torq
 model has a position servo per joint (``bh8_262.xml``) whose force limit is the torque the
 motor/worm can give; ``HandController`` is the motor and clutch:
 
-* **engaged** (clutch holds): the motor angle ``m`` advances at ``close_speed``; the inner
-  servo tracks ``m`` and the outer servo ``coupling * m``. The inner servo's force is the
+* **engaged** (clutch holds): the motor advances at ``close_speed``; the inner servo target
+  moves at that speed and the outer one at ``coupling`` times it. The inner servo's force is the
   torque the contacts oppose to the inner link (plus the tiny free-motion load), so physics
   decides when it exceeds ``breakaway_torque``;
 * **broken away**: the inner target is frozen where it was (worm drive, not backdrivable: the
@@ -80,53 +80,62 @@ class _Finger:
 
     inner_act: int
     outer_act: int
+    inner_actadr: int
+    outer_actadr: int
     inner_qadr: int
     outer_qadr: int
-    inner_max: float
     outer_max: float
     state: FingerState = FingerState.OPEN
-    motor: float = 0.0
-    inner_target: float = 0.0
-    outer_target: float = 0.0
+    inner_speed: float = 0.0
+    outer_speed: float = 0.0
     breakaway_time: float | None = None
     stop_time: float | None = None
 
 
 class HandController:
-    """The motor + TorqueSwitch of each finger and the spread motor, run at the control rate."""
+    """The motor + TorqueSwitch of each finger and the spread motor, run at the control rate.
+
+    The finger servos' targets are their actuators' activations (``data.act``), integrated by
+    MuJoCo from the speeds this controller commands, so they advance smoothly at every physics
+    step; the controller decides the speeds (coupled, outer only, or stopped) once per period.
+    """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, config: HandConfig) -> None:
         self.model, self.data, self.config = model, data, config
         self.spread_act = model.actuator("spread").id
+        self.spread_qadr = int(model.joint("f1_spread").qposadr[0])
         self.fingers: dict[str, _Finger] = {}
         for f in FINGERS:
-            inner_j, outer_j = model.joint(f"{f}_inner"), model.joint(f"{f}_outer")
+            inner_a, outer_a = model.actuator(f"{f}_inner"), model.actuator(f"{f}_outer")
             self.fingers[f] = _Finger(
-                inner_act=model.actuator(f"{f}_inner").id,
-                outer_act=model.actuator(f"{f}_outer").id,
-                inner_qadr=int(inner_j.qposadr[0]),
-                outer_qadr=int(outer_j.qposadr[0]),
-                inner_max=float(inner_j.range[1]),
-                outer_max=float(outer_j.range[1]),
+                inner_act=inner_a.id,
+                outer_act=outer_a.id,
+                inner_actadr=int(model.actuator_actadr[inner_a.id]),
+                outer_actadr=int(model.actuator_actadr[outer_a.id]),
+                inner_qadr=int(model.joint(f"{f}_inner").qposadr[0]),
+                outer_qadr=int(model.joint(f"{f}_outer").qposadr[0]),
+                outer_max=float(model.joint(f"{f}_outer").range[1]),
             )
-        # lag beyond which a saturated servo can no longer follow: stall (per joint)
-        def stall_lag(act: int) -> float:
+        f1 = self.fingers["f1"]
+
+        def stall_lag(act: int) -> float:  # lag beyond which a saturated servo can't follow
             kp = float(model.actuator_gainprm[act, 0])
             return config.stall_margin * float(model.actuator_forcerange[act, 1]) / kp
 
-        self._inner_stall_lag = stall_lag(self.fingers["f1"].inner_act)
-        self._outer_stall_lag = stall_lag(self.fingers["f1"].outer_act)
-        self.spread_target = 0.0
-        self._spread_goal = 0.0
+        self._inner_stall_lag = stall_lag(f1.inner_act)
+        self._outer_stall_lag = stall_lag(f1.outer_act)
+        self._inner_motor_max = float(model.actuator_actrange[f1.inner_act, 1])
+        self.spread_target = float(data.qpos[self.spread_qadr])
+        self._spread_goal = self.spread_target
         self._close_start: float | None = None
         self.open()
 
     # ------------------------------------------------------------------ commands
     def open(self) -> None:
-        """Fingers open (joint zero), clutches re-engaged (the Barrett resets them on opening)."""
+        """Drive the fingers open (to joint zero) and re-engage the clutches."""
         for f in self.fingers.values():
             f.state = FingerState.OPEN
-            f.motor = f.inner_target = f.outer_target = 0.0
+            f.inner_speed = f.outer_speed = -self.config.close_speed
             f.breakaway_time = f.stop_time = None
         self._close_start = None
         self._write()
@@ -145,17 +154,8 @@ class HandController:
         self._close_start = self.data.time
         for f in self.fingers.values():
             f.state = FingerState.ENGAGED
-            f.motor = f.inner_target = self.data.qpos[f.inner_qadr]
-            f.outer_target = self.data.qpos[f.outer_qadr]
 
     # ------------------------------------------------------------------ queries
-    @property
-    def spread_done(self) -> bool:
-        return self.spread_target == self._spread_goal and abs(
-            self.data.qpos[self.model.jnt_qposadr[self.model.actuator_trnid[self.spread_act, 0]]]
-            - self._spread_goal
-        ) < math.radians(2.0)
-
     @property
     def closed(self) -> bool:
         """True once every finger has stopped (stall or limit) or the close timed out."""
@@ -163,55 +163,55 @@ class HandController:
             return False
         if self.data.time - self._close_start > self.config.close_timeout_s:
             return True
-        return all(f.state in (FingerState.STALLED, FingerState.AT_LIMIT) for f in self.fingers.values())
+        return all(f.state in (FingerState.STALLED, FingerState.AT_LIMIT)
+                   for f in self.fingers.values())
 
     def states(self) -> dict[str, str]:
         return {name: f.state.value for name, f in self.fingers.items()}
 
     # ------------------------------------------------------------------ control step
     def update(self, dt: float) -> None:
-        """Advance the motors by one control period ``dt`` and write the servo targets."""
+        """Decide the motor speeds for the next control period ``dt`` and write them."""
         cfg, d = self.config, self.data
         step = math.pi / cfg.spread_time_s * dt
-        delta = self._spread_goal - self.spread_target
-        self.spread_target += max(-step, min(step, delta))
+        self.spread_target += max(-step, min(step, self._spread_goal - self.spread_target))
         if self._close_start is not None:
-            ramp = min(1.0, (d.time - self._close_start) / cfg.speed_ramp_s)
-            force = d.actuator_force
+            ramp = min(1.0, (d.time - self._close_start + dt) / cfg.speed_ramp_s)
+            force, act, q = d.actuator_force, d.act, d.qpos
             for f in self.fingers.values():
                 if f.state == FingerState.ENGAGED:
                     if force[f.inner_act] >= cfg.breakaway_torque:
-                        f.state = FingerState.BROKEN  # clutch slips; worm holds the inner link
+                        f.state = FingerState.BROKEN  # clutch slips; the worm holds the inner link
                         f.breakaway_time = d.time
-                    elif f.motor - d.qpos[f.inner_qadr] > self._inner_stall_lag or (
-                        f.outer_target - d.qpos[f.outer_qadr] > self._outer_stall_lag
-                    ):
-                        self._stop(f, FingerState.STALLED)
+                    elif act[f.outer_actadr] - q[f.outer_qadr] > self._outer_stall_lag:
+                        self._stop(f, FingerState.STALLED)  # tip blocked while coupled
                     else:
-                        # the motor may run past the inner range: the joint limit then blocks
-                        # the inner link like a contact and the clutch breaks away on it
-                        f.motor = min(f.motor + cfg.close_speed * ramp * dt, f.inner_max + 0.2)
-                        f.inner_target = f.motor
-                        f.outer_target = min(f.motor * cfg.coupling, f.outer_max)
-                if f.state == FingerState.BROKEN:
-                    if f.outer_target - d.qpos[f.outer_qadr] > self._outer_stall_lag:
-                        self._stop(f, FingerState.STALLED)
-                    else:
-                        f.outer_target = min(f.outer_target + cfg.outer_speed * dt, f.outer_max)
-                        if f.outer_target >= f.outer_max:
+                        f.inner_speed = cfg.close_speed * ramp
+                        at_outer_limit = act[f.outer_actadr] >= f.outer_max
+                        f.outer_speed = 0.0 if at_outer_limit else cfg.coupling * f.inner_speed
+                        if act[f.inner_actadr] >= self._inner_motor_max:
                             self._stop(f, FingerState.AT_LIMIT)
+                if f.state == FingerState.BROKEN:
+                    f.inner_speed = 0.0
+                    if act[f.outer_actadr] - q[f.outer_qadr] > self._outer_stall_lag:
+                        self._stop(f, FingerState.STALLED)
+                    elif act[f.outer_actadr] >= f.outer_max:
+                        self._stop(f, FingerState.AT_LIMIT)
+                    else:
+                        f.outer_speed = cfg.outer_speed
         self._write()
 
     def _stop(self, f: _Finger, state: FingerState) -> None:
         f.state = state
         f.stop_time = self.data.time
+        f.inner_speed = f.outer_speed = 0.0  # motor stopped; the servos keep their targets
 
     def _write(self) -> None:
         ctrl = self.data.ctrl
         ctrl[self.spread_act] = self.spread_target
         for f in self.fingers.values():
-            ctrl[f.inner_act] = f.inner_target
-            ctrl[f.outer_act] = f.outer_target
+            ctrl[f.inner_act] = f.inner_speed
+            ctrl[f.outer_act] = f.outer_speed
 
 
 def finger_joint_positions(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:

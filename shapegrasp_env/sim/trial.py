@@ -45,13 +45,15 @@ class TrialConfig:
     approach_s: float = 1.0
     compliant_fraction: float = 0.4
     """Final fraction of the approach path run with lowered gains."""
-    compliant_scale: float = 0.1
+    compliant_scale: float = 0.03
     """Stiffness factor of the compliant stage (all six directions)."""
     settle_s: float = 0.2
     via_offsets: tuple[tuple[float, float], ...] = ((0.10, 0.0), (0.0, 0.10), (0.05, 0.05))
     """(back along the approach, up) offsets of the via pose from the intermediate pose, tried
     in order; the joint-space move ends there and a straight line leads to the intermediate."""
     via_s: float = 0.5
+    grasp_settle_s: float = 0.1
+    """Time the stalled hand keeps squeezing before the lift starts."""
     lift_s: float = 1.5
     collision_pos_tol: float = 0.025
     """m: palm farther than this from the pre-grasp after the approach (while touching) = collision."""
@@ -192,7 +194,9 @@ def _trial(scene, T_pg: np.ndarray, preshape: str, config: TrialConfig, obj: str
         raise _Abort("collision")
 
     # --- close until stall, the arm compliant at the pre-grasp
-    traj: dict[str, list] = {"t": [], "q": [], "state": []}
+    traj: dict[str, list] = {"t": [], "q": [], "state": [], "tip_pos": [], "tip_env": []}
+    tips = [scene.model.site(f"{f}_tip").id for f in FINGERS]
+    outer_geoms = np.array([scene.model.geom(f"{f}_outer_geom").id for f in FINGERS])
 
     def close_step() -> bool:
         hand.update(arm.dt)
@@ -200,18 +204,26 @@ def _trial(scene, T_pg: np.ndarray, preshape: str, config: TrialConfig, obj: str
             traj["t"].append(d.time)
             traj["q"].append(finger_joint_positions(scene.model, d))
             traj["state"].append(hand.states())
+            traj["tip_pos"].append(d.site_xpos[tips].copy())
+            traj["tip_env"].append(_touching_environment(scene, outer_geoms))
         return hand.closed
 
     hand.start_close()
     t_close = d.time
     run_control(scene, arm, scene.config.hand.close_timeout_s + 0.1, close_step)
     details["close_s"] = d.time - t_close
+    run_control(scene, arm, config.grasp_settle_s, lambda: close_step() and False)
     details["finger_states"] = hand.states()
     details["breakaway_s"] = {f: (None if hand.fingers[f].breakaway_time is None
                                   else hand.fingers[f].breakaway_time - t_close) for f in FINGERS}
     if config.record:
-        details["trajectory"] = {"t": np.array(traj["t"]) - t_close, "q": np.array(traj["q"]),
-                                 "state": traj["state"]}
+        details["trajectory"] = {
+            "t": np.array(traj["t"]) - t_close,   # (n,) s since closing started
+            "q": np.array(traj["q"]),             # (n, 3, 2) inner/outer angle per finger
+            "state": traj["state"],               # finger states per step
+            "tip_pos": np.array(traj["tip_pos"]),  # (n, 3, 3) fingertip sites, world
+            "tip_env": np.array(traj["tip_env"]),  # (n, 3) outer link touches the environment
+        }
     if obj is None or scene.hand_object_contacts(obj) == 0:
         raise _Abort("no_contact")
     details["contacts_closed"] = scene.hand_object_contacts(obj)
@@ -287,6 +299,19 @@ class _ContactWatch:
         if self.scene.hand_object_contacts(self.obj) > 0:
             self.last_contact = t
         return t - self.last_contact > self.lost_s
+
+
+def _touching_environment(scene, geoms: np.ndarray) -> np.ndarray:
+    """Per geom in ``geoms``: in contact with a static environment geom (table, floor, post)?"""
+    d, m = scene.data, scene.model
+    out = np.zeros(len(geoms), dtype=bool)
+    for c in range(d.ncon):
+        g1, g2 = d.contact.geom[c]
+        for a, b in ((g1, g2), (g2, g1)):
+            if m.body_weldid[m.geom_bodyid[b]] == 0 and b not in scene.robot_geoms:
+                hit = np.nonzero(geoms == a)[0]
+                out[hit] = True
+    return out
 
 
 def _robot_touching(scene) -> bool:

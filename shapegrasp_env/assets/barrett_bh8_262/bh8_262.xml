@@ -33,18 +33,24 @@
         <geom contype="2" conaffinity="0" group="3" density="0" condim="3" material="bh8_aluminium"
               friction="0.5 0.005 0.0001"/>
       </default>
-      <!-- finger servos: force = kp (ctrl - q) - kv qdot, clamped to the motor's torque -->
+      <!-- finger servos: the motor position is the actuator's activation, integrated from the
+           commanded speed (ctrl, rad/s) every physics step so the target moves smoothly between
+           control updates; force = kp (act - q) - kv qdot, clamped to the motor's torque.
+           actrange: the inner motor may run 12 deg past the joint range (the limit then
+           blocks the link like a contact, and the clutch breaks away on it) -->
       <default class="bh8_inner">
         <!-- forcerange: load the worm drive holds once the clutch has broken away (2 kg per
              finger at ~0.1 m, Barrett load limit) -->
-        <general gaintype="fixed" biastype="affine" gainprm="20" biasprm="0 -20 -0.3"
-                 forcerange="-2.0 2.0"/>
+        <general dyntype="integrator" gaintype="fixed" biastype="affine" gainprm="20"
+                 biasprm="0 -20 -0.3" actearly="true" actlimited="true" actrange="0 2.65"
+                 ctrlrange="-5 5" forcerange="-2.0 2.0"/>
       </default>
       <default class="bh8_outer">
         <!-- forcerange = outer stall torque: ~20 N at the fingertip, ~45 mm from the joint
              (BH8-262 manual, stalled fingertip force) -->
-        <general gaintype="fixed" biastype="affine" gainprm="20" biasprm="0 -20 -0.3"
-                 forcerange="-0.9 0.9"/>
+        <general dyntype="integrator" gaintype="fixed" biastype="affine" gainprm="20"
+                 biasprm="0 -20 -0.3" actearly="true" actlimited="true" actrange="0 0.85"
+                 ctrlrange="-5 5" forcerange="-0.9 0.9"/>
       </default>
     </default>
   </default>
