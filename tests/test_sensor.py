@@ -51,7 +51,7 @@ def test_plane_at_known_distance_mean_and_noise_std() -> None:
     assert abs(float(d[valid].mean()) - 1.0) < 0.002
     # The model's std at each pixel (incidence grows towards the image corners).
     ideal = sensor.render_ideal(data, frame.world_T_camera)
-    np.testing.assert_allclose(ideal.depth, 1.0, atol=1e-9)  # z-depth, not range along the ray
+    np.testing.assert_allclose(ideal.depth, 1.0, atol=1e-6)  # z-depth, not range along the ray
     theta = np.arccos(ideal.cos_incidence[valid])
     cfg = sensor.config
     expected = noise.expected_std(
@@ -212,8 +212,8 @@ def test_coarse_to_fine_equals_casting_every_pixel(stride: int) -> None:
     )
     assert fast.rays_cast < 0.6 * full.rays_cast
     np.testing.assert_array_equal(fast.geom_id, full.geom_id)
-    np.testing.assert_allclose(fast.depth, full.depth, atol=1e-9)
-    np.testing.assert_allclose(fast.cos_incidence, full.cos_incidence, atol=1e-9)
+    np.testing.assert_allclose(fast.depth, full.depth, atol=2e-6)  # float32 interpolation
+    np.testing.assert_allclose(fast.cos_incidence, full.cos_incidence, atol=1e-5)
 
 
 def test_bad_configs_are_rejected() -> None:

@@ -27,12 +27,17 @@ from shapegrasp_env.perception.camera import CameraIntrinsics
 from shapegrasp_env.sim.camera_frames import camera_pose_opencv
 from shapegrasp_env.sim.noise import NoiseParams, apply_noise
 
-_PLANAR = (int(mujoco.mjtGeom.mjGEOM_PLANE), int(mujoco.mjtGeom.mjGEOM_BOX))
 _NEAR_CLIP_M = 0.05  # bounding boxes are clipped here before projection (see _forced_rects)
 _BOX_EDGES = np.array(
     [(a, b) for a in range(8) for b in range(8) if a < b and bin(a ^ b).count("1") == 1]
 )
 _NORMAL_KEY = np.array([0.5773502691896258, 0.2113248654051871, 0.7886751345948129])
+_WIDTH_DIRS = np.stack(
+    [
+        np.cos(np.linspace(0, np.pi, 16, endpoint=False)),
+        np.sin(np.linspace(0, np.pi, 16, endpoint=False)),
+    ]
+)
 _SIGNS = np.array([[(i >> k & 1) * 2 - 1 for k in range(3)] for i in range(8)], dtype=np.float64)
 
 
@@ -49,7 +54,7 @@ class SensorConfig:
     noise: bool = True
     baseline_m: float = 0.075  # projector-IR camera baseline (hardware.md, ISPRS paper)
     noise_params: NoiseParams = field(default_factory=NoiseParams)
-    coarse_stride: int = 2  # 1 = cast every pixel (see module docstring)
+    coarse_stride: int = 4  # 1 = cast every pixel (see module docstring)
     geom_groups: tuple[int, ...] | None = None  # None: every group holding a collision geom
     exclude_camera_body: bool = True  # do not see the housing the camera sits in
 
@@ -130,27 +135,38 @@ class DepthSensor:
         return mask
 
     def _prepare_geoms(self, model: mujoco.MjModel) -> None:
-        """Which geoms the rays can hit, and which need exact casting over their image box."""
-        seen = self._geomgroup[np.clip(model.geom_group, 0, 5)].astype(bool)
-        seen &= (model.geom_group >= 0) & (model.geom_group < 6)
+        """Which geoms the rays can hit, and how thin each can look (for the forced boxes)."""
+        group = model.geom_group
+        seen = (group >= 0) & (group < 6)
+        seen &= self._geomgroup[np.clip(group, 0, 5)].astype(bool)
         if self._exclude_body >= 0:
             seen &= model.geom_bodyid != self._exclude_body
-        self._geom_seen = seen
-        static = model.body_weldid[model.geom_bodyid] == 0
-        planar = np.isin(model.geom_type, _PLANAR)
-        plane = model.geom_type == int(mujoco.mjtGeom.mjGEOM_PLANE)
-        self._geom_planar = planar
-        # Boxes of these geoms are always cast exactly; static planar boxes only if small.
-        self._always_forced = np.flatnonzero(seen & ~(static & planar))
-        self._maybe_forced = np.flatnonzero(seen & static & planar & ~plane)
+        gt = model.geom_type
+        T = mujoco.mjtGeom
+        # Interpolation is allowed across faces of these (equal normals at four grid corners
+        # imply one planar face for every convex primitive; meshes may be non-convex).
+        self._geom_interp = gt != int(T.mjGEOM_MESH)
+        self._geom_interp &= gt != int(T.mjGEOM_HFIELD)
+        size = model.geom_size
+        inradius = np.zeros(model.ngeom)  # radius of a ball inside the geom (0: unknown)
+        for kind, r in (
+            (T.mjGEOM_SPHERE, size[:, 0]),
+            (T.mjGEOM_CAPSULE, size[:, 0]),
+            (T.mjGEOM_CYLINDER, size[:, :2].min(axis=1)),
+            (T.mjGEOM_ELLIPSOID, size.min(axis=1)),
+        ):
+            inradius = np.where(gt == int(kind), r, inradius)
+        self._candidates = np.flatnonzero(seen & (gt != int(T.mjGEOM_PLANE)))
+        self._cand_box = gt[self._candidates] == int(T.mjGEOM_BOX)
+        self._cand_inradius = inradius[self._candidates]
 
     def _prepare_pixels(self) -> None:
         cfg, k = self.config, self.intrinsics
         W, H, s = cfg.width, cfg.height, cfg.coarse_stride
         rays = k.pixel_rays().reshape(-1, 3)  # z = 1: ray parameter = z-depth
         self._rays = rays
-        self._rx, self._ry = rays[:, 0].copy(), rays[:, 1].copy()
-        self._rinv = 1.0 / np.linalg.norm(rays, axis=1)
+        self._rx, self._ry = rays[:, 0].astype(np.float32), rays[:, 1].astype(np.float32)
+        self._rinv = (1.0 / np.linalg.norm(rays, axis=1)).astype(np.float32)
         hc, wc = (H - 1) // s + 1, (W - 1) // s + 1
         self._hc, self._wc = hc, wc
         vv, uu = np.divmod(np.arange(H * W), W)
@@ -170,9 +186,9 @@ class DepthSensor:
         cols, rows = np.arange(W), np.arange(H)
         self._bj = np.minimum(cols // s, wc - 2)
         self._bi = np.minimum(rows // s, hc - 2)
-        self._wu1 = np.clip((cols - self._bj * s) / s, 0.0, 1.0)
+        self._wu1 = np.clip((cols - self._bj * s) / s, 0.0, 1.0).astype(np.float32)
         self._wu0 = 1.0 - self._wu1
-        self._wv1 = np.clip((rows - self._bi * s) / s, 0.0, 1.0)
+        self._wv1 = np.clip((rows - self._bi * s) / s, 0.0, 1.0).astype(np.float32)
         self._wv0 = 1.0 - self._wv1
 
     # ---------------------------------------------------------------- per frame
@@ -227,13 +243,14 @@ class DepthSensor:
         cutoff = cfg.max_range * float(np.linalg.norm(self._rays[0]))
         if not self._interp:
             dist, gid, nrm = self._cast(data, p, R, np.arange(n), cutoff)
-            nrm = tuple(np.ascontiguousarray(c) for c in (nrm @ R).T)
+            nrm = tuple(np.ascontiguousarray(c, dtype=np.float32) for c in (nrm @ R).T)
             cast = n
         else:
             dist, gid, nrm, cast = self._coarse_to_fine(data, p, R, cutoff)
-        hit = (dist > 0) & (dist <= cfg.max_range)
-        depth = np.where(hit, dist, 0.0)
-        gid = np.where(hit, gid, -1)
+        miss = (dist <= 0) | (dist > cfg.max_range)
+        depth = dist.astype(np.float32)
+        depth[miss] = 0.0
+        gid[miss] = -1
         cos_inc = np.abs(nrm[0] * self._rx + nrm[1] * self._ry + nrm[2]) * self._rinv
         H, W = cfg.height, cfg.width
         return IdealDepth(depth.reshape(H, W), gid.reshape(H, W), cos_inc.reshape(H, W), cast)
@@ -249,30 +266,39 @@ class DepthSensor:
         uniform &= np.abs(k00 - key[:-1, 1:]) < 1e-7
         uniform &= np.abs(k00 - key[1:, :-1]) < 1e-7
         uniform &= np.abs(k00 - key[1:, 1:]) < 1e-7
-        uniform &= np.where(g00 >= 0, self._geom_planar[np.maximum(g00, 0)], True)
-        ok = uniform.ravel()[self._block] & ~self._beyond & ~self._forced_mask(data, p, R)
+        uniform &= np.where(g00 >= 0, self._geom_interp[np.maximum(g00, 0)], True)
+        rects, corners_uv = self._thin_geoms(data, p, R)
+        # Blocks around the image of a box corner are cast too: a silhouette corner can poke
+        # into a block between its four grid corners (smooth silhouettes only by < s^2/8r px).
+        if corners_uv.size:
+            bu = np.clip((corners_uv[0] // self.config.coarse_stride).astype(np.intp), 0, wc - 2)
+            bv = np.clip((corners_uv[1] // self.config.coarse_stride).astype(np.intp), 0, hc - 2)
+            for dv in (-1, 0, 1):
+                for du in (-1, 0, 1):
+                    uniform[np.clip(bv + dv, 0, hc - 2), np.clip(bu + du, 0, wc - 2)] = False
+        ok = uniform.ravel()[self._block] & ~self._beyond & ~self._rect_mask(rects)
         ok[corners] = False
         need = np.flatnonzero(~ok)  # includes the corners: their values are copied back below
         need = need[~self._is_corner[need]]
         nd, ng, nn = self._cast(data, p, R, need, cutoff)
 
         # Interpolate inverse depth everywhere (separably), then overwrite what was cast.
-        with np.errstate(divide="ignore"):
-            inv = np.where(cd > 0, 1.0 / np.where(cd > 0, cd, 1.0), 0.0).reshape(hc, wc)
+        f32 = np.float32
+        inv = np.zeros(cd.shape, dtype=f32)
+        np.divide(f32(1.0), cd, out=inv, where=cd > 0, casting="unsafe")
+        inv = inv.reshape(hc, wc)
         rows = inv[:, self._bj] * self._wu0 + inv[:, self._bj + 1] * self._wu1
         inv_full = (
             rows[self._bi] * self._wv0[:, None] + rows[self._bi + 1] * self._wv1[:, None]
         ).ravel()
         c00 = self._c00
         gid = cg[c00]
-        with np.errstate(divide="ignore"):
-            dist = np.where(
-                (gid >= 0) & (inv_full > 0), 1.0 / np.where(inv_full > 0, inv_full, 1.0), -1.0
-            )
+        dist = np.full(inv_full.shape, -1.0, dtype=f32)
+        np.divide(f32(1.0), inv_full, out=dist, where=(inv_full > 0) & (gid >= 0))
         dist[corners], gid[corners] = cd, cg
         dist[need], gid[need] = nd, ng
         # Normals in the camera frame, one contiguous array per axis (fast gathers).
-        cn_cam, nn_cam = (cn @ R).T, (nn @ R).T
+        cn_cam, nn_cam = (cn @ R).T.astype(f32), (nn @ R).T.astype(f32)
         nrm = []
         for axis in range(3):
             col = cn_cam[axis][c00]
@@ -295,24 +321,22 @@ class DepthSensor:
             )  # fmt: skip
         return d, g, nrm
 
-    def _forced_mask(self, data: mujoco.MjData, p: np.ndarray, R: np.ndarray) -> np.ndarray:
-        """Pixels inside the image boxes of geoms that could hide between grid samples."""
+    def _rect_mask(self, rects) -> np.ndarray:
+        """Pixels inside the given [u0, u1) x [v0, v1) boxes, flattened."""
         cfg = self.config
-        W, H = cfg.width, cfg.height
-        mask = np.zeros((H, W), dtype=bool)
-        rects = self._rects(data, p, R, self._always_forced)
-        if self._maybe_forced.size:
-            small = self._rects(data, p, R, self._maybe_forced)
-            big = 4 * cfg.coarse_stride
-            rects = rects + [r for r in small if min(r[1] - r[0], r[3] - r[2]) < big]
+        mask = np.zeros((cfg.height, cfg.width), dtype=bool)
         for u0, u1, v0, v1 in rects:
             mask[v0:v1, u0:u1] = True
         return mask.ravel()
 
-    def _rects(self, data, p, R, geoms: np.ndarray) -> list[tuple[int, int, int, int]]:
-        """Pixel boxes [u0, u1) x [v0, v1) of the geoms' bounding boxes, near-plane clipped."""
+    def _thin_geoms(self, data, p, R) -> tuple[list[tuple[int, int, int, int]], np.ndarray]:
+        """Pixel boxes [u0, u1) x [v0, v1) of visible geoms whose image may be thinner than
+        two grid steps (boxes: the smallest width of their projected corners' hull; round
+        geoms: their inscribed ball at the far side; meshes: always, no cheap bound), and
+        the image points (2, N) of the corners of box geoms in front of the camera."""
+        geoms = self._candidates
         if geoms.size == 0:
-            return []
+            return [], np.zeros((2, 0))
         m, k, cfg = self.model, self.intrinsics, self.config
         aabb = m.geom_aabb[geoms]
         local = aabb[:, None, :3] + aabb[:, None, 3:] * _SIGNS[None]  # (G, 8, 3)
@@ -331,15 +355,31 @@ class DepthSensor:
         zz = np.where(valid, np.maximum(pts[..., 2], _NEAR_CLIP_M), 1.0)
         u = k.fx * pts[..., 0] / zz + k.cx
         v = k.fy * pts[..., 1] / zz + k.cy
+        inf = np.inf
+        u_lo, u_hi = np.where(valid, u, inf).min(1), np.where(valid, u, -inf).max(1)
+        v_lo, v_hi = np.where(valid, v, inf).min(1), np.where(valid, v, -inf).max(1)
+        on_image = (
+            valid.any(1) & (u_hi >= 0) & (u_lo <= cfg.width) & (v_hi >= 0) & (v_lo <= cfg.height)
+        )
+        # Smallest image width (px), a lower bound per geom kind.
+        proj = np.stack([u, v], axis=-1) @ _WIDTH_DIRS  # (G, P, 16)
+        w_box = (
+            np.where(valid[..., None], proj, -inf).max(1)
+            - np.where(valid[..., None], proj, inf).min(1)
+        ).min(1)
+        z_far = np.where(valid, zz, 0.0).max(1)
+        w_round = 2.0 * self._cand_inradius * min(k.fx, k.fy) / np.maximum(z_far, _NEAR_CLIP_M)
+        width = np.where(self._cand_box, w_box, w_round)
+        thin = on_image & (width < 2.0 * cfg.coarse_stride + 1.0)
         out = []
-        for i in range(geoms.size):
-            if not valid[i].any():
-                continue
-            uu, vv = u[i][valid[i]], v[i][valid[i]]
-            u0 = int(max(np.floor(uu.min()) - 1, 0))
-            u1 = int(min(np.ceil(uu.max()) + 2, cfg.width))
-            v0 = int(max(np.floor(vv.min()) - 1, 0))
-            v1 = int(min(np.ceil(vv.max()) + 2, cfg.height))
+        for i in np.flatnonzero(thin):
+            u0 = int(max(np.floor(u_lo[i]) - 1, 0))
+            u1 = int(min(np.ceil(u_hi[i]) + 2, cfg.width))
+            v0 = int(max(np.floor(v_lo[i]) - 1, 0))
+            v1 = int(min(np.ceil(v_hi[i]) + 2, cfg.height))
             if u0 < u1 and v0 < v1:
                 out.append((u0, u1, v0, v1))
-        return out
+        box_corner = valid[:, :8] & self._cand_box[:, None]
+        uc, vc = u[:, :8][box_corner], v[:, :8][box_corner]
+        inside = (uc >= 0) & (uc < cfg.width) & (vc >= 0) & (vc < cfg.height)
+        return out, np.stack([uc[inside], vc[inside]])
