@@ -1,0 +1,84 @@
+"""The paper's scripted policies: descriptor, single strategies, centroid, random valid slot.
+
+``descriptor`` is the policy of the paper's experiments: "During that time it chose the most
+promising pre-grasp strategy. If no pre-grasp confidence exceeded a pre-defined threshold, no
+grasp was executed and the next view point was considered" (Sec. V). The paper does not give
+the threshold; ``DEFAULT_THRESHOLD`` is our choice (see docs/evaluation.md) and every scripted
+policy takes ``threshold=...``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from policies.base import DESCRIPTOR_STRATEGIES, Policy, SlotLayout
+
+# Pre-grasp scores are in [0, 1] (fit quality x accessibility x environment match). 0.5 keeps
+# good fits of every descriptor (typical scores of matching shapes: 0.7-0.96) and drops the weak
+# secondary fits (0.2-0.45) seen on mismatching shapes; not from the paper, which omits it.
+DEFAULT_THRESHOLD = 0.5
+
+
+class ThresholdPolicy(Policy):
+    """Best-scoring valid slot among ``strategies`` if it passes ``threshold``, else next view."""
+
+    def __init__(
+        self,
+        layout: SlotLayout,
+        strategies: tuple[str, ...],
+        threshold: float = DEFAULT_THRESHOLD,
+        name: str | None = None,
+    ) -> None:
+        super().__init__(layout)
+        if not 0.0 <= threshold <= 1.0:
+            raise ValueError(f"threshold must be in [0, 1], got {threshold}")
+        self.threshold = float(threshold)
+        self.strategies = tuple(strategies)
+        self.slots = np.concatenate([layout.strategy_slots(s) for s in self.strategies])
+        self.name = name or "+".join(self.strategies)
+        self._score = layout.column("score")
+
+    def _act(self, candidates: np.ndarray, mask: np.ndarray, deterministic: bool) -> int:
+        slots = self.slots[mask[self.slots]]
+        if slots.size == 0:
+            return self.layout.next_viewpoint
+        scores = candidates[slots, self._score]
+        best = int(np.argmax(scores))  # first maximum: lower slot (better rank) on ties
+        if scores[best] < self.threshold:
+            return self.layout.next_viewpoint
+        return int(slots[best])
+
+
+def descriptor_policy(layout: SlotLayout, threshold: float = DEFAULT_THRESHOLD) -> ThresholdPolicy:
+    """The paper's policy: the most promising pre-grasp of the four descriptors."""
+    return ThresholdPolicy(layout, DESCRIPTOR_STRATEGIES, threshold, name="descriptor")
+
+
+def strategy_policy(
+    layout: SlotLayout, strategy: str, threshold: float = DEFAULT_THRESHOLD
+) -> ThresholdPolicy:
+    """One strategy alone (a row of the paper's Fig. 6/8); ``centroid`` is the baseline."""
+    return ThresholdPolicy(layout, (strategy,), threshold, name=strategy)
+
+
+class RandomValidPolicy(Policy):
+    """A uniformly random filled slot (any strategy, centroid included), else next viewpoint.
+
+    The chance baseline against which the descriptor's choice is tested.
+    """
+
+    name = "random"
+
+    def __init__(self, layout: SlotLayout, rng: np.random.Generator | None = None) -> None:
+        super().__init__(layout)
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+
+    def reset_episode(self, seed: int | None = None) -> None:
+        if seed is not None:
+            self.rng = np.random.default_rng([seed, 0x5EED])
+
+    def _act(self, candidates: np.ndarray, mask: np.ndarray, deterministic: bool) -> int:
+        slots = np.flatnonzero(mask[: self.layout.n_slots])
+        if slots.size == 0:
+            return self.layout.next_viewpoint
+        return int(self.rng.choice(slots))
