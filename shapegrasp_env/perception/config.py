@@ -68,6 +68,9 @@ class RansacConfig:
     # visibility (segment size / expected image size) at and above which it costs nothing:
     # a segment loses its rim to the curvature test, so even a fully seen primitive is < 1
     visibility_full: float = 0.8
+    # a segment much larger than the primitive's expected image is not explained by it:
+    # score *= min(1, visibility_max / visibility)
+    visibility_max: float = 1.5
     # Curved models must explain the points clearly better than a plane (and planes better
     # than curved models): ratio of robust costs at which the evidence factor is 0 and 1.
     evidence_ratio_none: float = 0.85
@@ -99,6 +102,9 @@ class CylinderConfig:
     min_height: float = 0.025
     # max height: the palm (0.076 m) grasps a section; longer than 0.5 m is a wall or a table
     max_height: float = 0.5
+    # axis closer than this to the line of sight: seen end-on, the side surface is a thin
+    # ring that fits cylinders of any axis near the ray (and no side approach exists)
+    min_view_angle_deg: float = 20.0
 
 
 @dataclass(frozen=True)
@@ -153,7 +159,7 @@ class RefineConfig:
     grid_steps: int = 7  # coarse grid per angle (30 deg apart over +-90) before the local search
     local_evaluations: int = 8  # objective evaluations of the bounded Powell search
     max_refined: int = 6  # refine only the best sphere/cylinder candidates of a frame
-    crop_stride: int = 4  # pixel stride of the point cloud used for the volume tests
+    crop_stride: int = 3  # pixel stride of the point cloud used for the volume tests
 
 
 @dataclass(frozen=True)

@@ -101,6 +101,7 @@ def describe(surface: SurfaceImage, segments: list[Segment], intrinsics: CameraI
 
         def quality(fit: BatchFit, vis: float, shape: float, ev: float) -> FitQuality:
             v = float(np.clip(vis / rc.visibility_full, 0.0, 1.0))
+            v *= min(1.0, rc.visibility_max / max(vis, 1e-9))
             score = float(fit.inlier_ratio[i]) * v * shape * ev
             return FitQuality(inlier_ratio=float(fit.inlier_ratio[i]), visibility=float(vis),
                               shape_ratio=shape, evidence=ev, score=score,
@@ -117,10 +118,11 @@ def describe(surface: SurfaceImage, segments: list[Segment], intrinsics: CameraI
             c, u = cyl.params["center"][i], cyl.params["axis"][i]
             r, h = float(cyl.params["radius"][i]), float(cyl.params["height"][i])
             cc = config.cylinder
-            if cc.min_radius <= r <= cc.max_radius and cc.min_height <= h <= cc.max_height and c[2] > 0:
-                view = c / np.linalg.norm(c)
-                sin_a = float(np.sqrt(max(0.0, 1.0 - (view @ u) ** 2)))
-                expected = 2 * r * h * max(sin_a, 0.2) * f2 / (c[2] * c[2])
+            view = c / max(np.linalg.norm(c), 1e-9)
+            sin_a = float(np.sqrt(max(0.0, 1.0 - (view @ u) ** 2)))
+            if (cc.min_radius <= r <= cc.max_radius and cc.min_height <= h <= cc.max_height
+                    and c[2] > 0 and sin_a >= np.sin(np.radians(cc.min_view_angle_deg))):
+                expected = 2 * r * h * sin_a * f2 / (c[2] * c[2])  # side's image area (px)
                 q = quality(cyl, n_px / expected, 1.0, float(curved_evidence(cyl_cost)[i]))
                 out.append(Hypothesis(CylinderPrimitive(center=c.copy(), axis=u.copy(), radius=r,
                                                         height=h), q, seg))

@@ -5,7 +5,8 @@ Both look at the depth points around a pre-grasp, in the camera frame:
 - Refinement: the points inside the hand's expected closing volume that do not belong to
   the grasped primitive give ``g_points``, their mean normal ``e_surface``; ``g_maxpoints``
   is the number of pixels a surface filling the volume's footprint would produce at that
-  distance. The pose is chosen in its region by a bounded optimization (coarse grid, then
+  distance, times the cosine between ``e_surface`` and the line of sight (a table seen at a
+  grazing angle cannot give more). The pose is chosen in its region by a bounded optimization (coarse grid, then
   Powell within the bounds) of
   ``-w * min(1, g_points / g_maxpoints) * <-g_approach, e_surface> + d(q, 0)``.
   The paper prints the first term without the minus sign but calls it an orientation error
@@ -92,6 +93,7 @@ def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.nd
     z_mid = max(float(region.origin[2]), 0.05)
     g_max = (4 * rc.volume_half_x * rc.volume_half_y) * cloud.f2 / (z_mid * z_mid)
     g_max /= cloud.stride * cloud.stride
+    view = region.origin / max(np.linalg.norm(region.origin), 1e-9)
 
     def evaluate(qs: np.ndarray):
         """Cost, g_points and e_surface for (G, dim) region coordinates."""
@@ -106,7 +108,10 @@ def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.nd
         norm = np.linalg.norm(mean_n, axis=1)
         e = mean_n / np.maximum(norm, 1e-12)[:, None]
         align = np.einsum("gi,gi->g", -R[:, :, 2], e) * (count > 0)
-        frac = np.minimum(1.0, count / max(g_max, 1e-9))
+        # a surface seen obliquely yields fewer points: the most it can give is g_max
+        # times the cosine between its normal and the line of sight
+        facing = np.maximum(np.abs(e @ view), 0.2)
+        frac = np.minimum(1.0, count / max(g_max, 1e-9) / facing)
         dist = region.distances(qs)
         cost = -rc.weight * frac * align + rc.angle_cost * dist[:, 0] + rc.shift_cost * dist[:, 1]
         return cost, count, e

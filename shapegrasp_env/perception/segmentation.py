@@ -3,7 +3,8 @@
 Neighbouring pixels o, p (4-neighbourhood) are joined when ``|o_depth - p_depth| < t_depth``,
 the angle between their normals is below ``t_angle`` and both curvatures are below
 ``t_curvature`` (the predicate's curvature test on o, applied to both ends so the relation
-is symmetric and a flood fill from any seed gives the same region). Several threshold sets
+is symmetric and a flood fill from any seed gives the same region). Pixels passing the
+curvature test are eroded by one pixel first (see ``_erode``). Several threshold sets
 run side by side; segments smaller than ``min_segment_px`` are dropped.
 """
 
@@ -27,6 +28,19 @@ class Segment:
     segment_id: int  # unique within the frame
 
 
+def _erode(mask: np.ndarray) -> np.ndarray:
+    """3x3 erosion: a pixel stays only if its 8 neighbours pass too. Closes one-pixel
+    bridges of low curvature across weak edges (a thin disk's far rim merges with the table
+    otherwise)."""
+    out = mask.copy()
+    out[1:, :] &= mask[:-1, :]
+    out[:-1, :] &= mask[1:, :]
+    tmp = out.copy()
+    out[:, 1:] &= tmp[:, :-1]
+    out[:, :-1] &= tmp[:, 1:]
+    return out
+
+
 def segment_image(surface: SurfaceImage, thresholds: ThresholdSet,
                   depth_floor: float = 0.7) -> np.ndarray:
     """(H, W) int labels of one segmentation; -1 for pixels in no segment.
@@ -38,7 +52,7 @@ def segment_image(surface: SurfaceImage, thresholds: ThresholdSet,
     h, w = surface.valid.shape
     z = surface.points[..., 2]
     n = surface.normals
-    node = surface.has_normal & (surface.curvature < thresholds.t_curvature)
+    node = _erode(surface.has_normal & (surface.curvature < thresholds.t_curvature))
     cos_t = np.float32(np.cos(np.radians(thresholds.t_angle_deg)))
     zf = np.maximum(z, np.float32(depth_floor))
     t_z = np.float32(thresholds.t_depth) * zf * zf

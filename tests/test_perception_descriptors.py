@@ -1,0 +1,113 @@
+"""The issue's checks on noisy synthetic table scenes seen from 0.5-1.0 m."""
+
+import numpy as np
+import pytest
+from synthetic_depth import INTRINSICS, frame, matches, ray_miss
+
+from shapegrasp_env.config import replace
+from shapegrasp_env.perception import PerceptionConfig, PerceptionPipeline
+
+PIPE = PerceptionPipeline()
+KIND = {"ball": "sphere", "upright": "cylinder", "lying": "cylinder", "box": "box",
+        "disk": "disk"}
+PRESHAPE = {"sphere": "spherical", "cylinder": "cylindrical", "box": "cylindrical",
+            "disk": "spherical"}
+# (distance m, elevation deg, azimuth deg): near, middle and far end of the issue's range
+VIEWS = [(0.55, 40.0, 20.0), (0.75, 50.0, 110.0), (0.95, 45.0, 200.0)]
+
+
+@pytest.mark.parametrize("view", VIEWS, ids=lambda v: f"{v[0]}m-el{v[1]:.0f}")
+@pytest.mark.parametrize("name", list(KIND))
+def test_right_descriptor_with_right_parameters(name, view):
+    depth, T, truth = frame(name, *view, seed=int(view[0] * 100 + view[1]))
+    det = PIPE.detect(depth, INTRINSICS, T)
+    kind = KIND[name]
+    mine = det.by_strategy(kind)
+    assert mine, f"no {kind} pre-grasp; got {[p.strategy for p in det.pregrasps]}"
+    best = mine[0]
+    assert all(matches(best.primitive, truth).values()), matches(best.primitive, truth)
+    if name != "upright":
+        # an upright can's cap is a fine disk/box (grasp from the top): only "found" there
+        assert det.pregrasps[0].strategy == kind
+    for pg in mine:
+        assert pg.preshape == PRESHAPE[kind]
+        assert 0.0 <= pg.score <= 1.0
+    # the approach ray of the nominal pose passes through the primitive's centre
+    assert ray_miss(best.primitive.center, best.position, best.approach) < 0.02
+    assert ray_miss(truth.center, best.position, best.approach) < 0.03 or kind == "box"
+
+
+def test_cylinder_pregrasps_are_thumb_left_and_right():
+    depth, T, _ = frame("upright", 0.7, 35.0, 60.0, seed=4)
+    pgs = PIPE.detect(depth, INTRINSICS, T).by_strategy("cylinder")
+    a, b = pgs[0], next(p for p in pgs[1:] if p.segment_id == pgs[0].segment_id)
+    axis = a.primitive.axis
+    for p in (a, b):  # cylinder axis along hand y, approach orthogonal to it
+        assert abs(p.pose[:3, 1] @ axis) > 0.99 and abs(p.pose[:3, 2] @ axis) < 0.05
+    rel = a.pose[:3, :3].T @ b.pose[:3, :3]  # b = a rotated 180 deg about hand z
+    assert np.allclose(rel, np.diag([-1.0, -1.0, 1.0]), atol=1e-6)
+    assert np.allclose(a.position, b.position)
+
+
+def test_box_pregrasps_close_across_parallel_edges():
+    depth, T, _ = frame("box", 0.7, 50.0, 30.0, seed=5)
+    det = PIPE.detect(depth, INTRINSICS, T)
+    best = det.by_strategy("box")[0]
+    same = [p for p in det.by_strategy("box") if p.primitive is best.primitive
+            or np.allclose(p.primitive.center, best.primitive.center)]
+    assert len(same) == 4  # two along each pair of edges (both faces' widths are graspable)
+    rot = best.primitive.rotation
+    for p in same:
+        assert p.approach @ rot[:, 2] < -0.99  # toward the face
+        assert max(abs(p.pose[:3, 1] @ rot[:, 0]), abs(p.pose[:3, 1] @ rot[:, 1])) > 0.99
+
+
+def _lying(refine: bool, accessibility: bool = True):
+    cfg = replace(PerceptionConfig(), {"refine": {"enabled": refine},
+                                       "accessibility": {"enabled": accessibility}})
+    # seen from the side, 15 deg above the table: the nominal pose approaches horizontally
+    depth, T, truth = frame("lying", 0.7, 15.0, 90.0, seed=7)
+    return PerceptionPipeline(cfg).detect(depth, INTRINSICS, T).by_strategy("cylinder")
+
+
+def test_lying_cylinder_refined_to_approach_from_above():
+    down = np.array([0.0, 0.0, -1.0])
+    on = _lying(True)[0]
+    nominal = _lying(False, accessibility=False)[0]
+    # from above: within 45 deg of straight down, and far steeper than the side approach
+    assert on.refined and on.approach @ down > np.cos(np.radians(45))
+    assert np.degrees(np.arccos(nominal.approach @ down) - np.arccos(on.approach @ down)) > 25
+    assert on.g_points > 0 and on.e_surface is not None and on.e_surface[2] > 0.9
+    assert ray_miss(on.primitive.center, on.position, on.approach) < 0.02  # still aimed at it
+    # refinement off: no pose from above; the nominal (side) pose sweeps the hand through the
+    # table, so accessibility rejects it, and without accessibility it is still horizontal
+    assert all(p.approach @ down < np.sin(np.radians(30)) for p in _lying(False))
+    assert not nominal.refined and abs(nominal.approach @ down) < np.sin(np.radians(30))
+
+
+def test_refinement_leaves_objects_away_from_surfaces_alone():
+    # a ball far above a table: nothing but the ball in the closing volume
+    from synthetic_depth import Sphere, camera_on_sphere, render_depth, table_scene
+    T = camera_on_sphere((0, 0, 0.4), 0.7, 10.0, 0.0)
+    depth = render_depth([table_scene(), Sphere((0, 0, 0.4), 0.04)], INTRINSICS, T,
+                         np.random.default_rng(2))
+    pg = PIPE.detect(depth, INTRINSICS, T).by_strategy("sphere")[0]
+    assert not pg.refined and pg.g_points == 0
+
+
+def test_detection_is_deterministic_for_a_seed():
+    depth, T, _ = frame("box", 0.8, 45.0, 10.0, seed=9)
+    a = PIPE.detect(depth, INTRINSICS, T, rng=np.random.default_rng(5))
+    b = PIPE.detect(depth, INTRINSICS, T, rng=np.random.default_rng(5))
+    assert len(a.pregrasps) == len(b.pregrasps) > 0
+    for p, q in zip(a.pregrasps, b.pregrasps):
+        assert p.strategy == q.strategy and p.score == q.score
+        assert np.array_equal(p.pose, q.pose)
+
+
+def test_timings_cover_every_stage():
+    depth, T, _ = frame("ball", 0.7, 45.0, 0.0)
+    det = PIPE.detect(depth, INTRINSICS, T)
+    assert {"normals", "segmentation", "fitting", "pregrasps", "refinement", "accessibility",
+            "total"} <= set(det.timings_ms)
+    assert all(v >= 0 for v in det.timings_ms.values())
