@@ -14,8 +14,9 @@ from shapegrasp_env.sim.sensor import DepthSensor, SensorConfig
 from shapegrasp_env.sim.viewpoints import look_at
 
 
-def make_scene(objects=(), plane_z: float = 0.0, plane_normal_euler=(0.0, 0.0, 0.0)):
-    """A plane and free objects [(ObjectSpec, pos, quat)], compiled and forwarded."""
+def make_scene(objects=(), plane_z: float = 0.0, plane_normal_euler=(0.0, 0.0, 0.0), boxes=()):
+    """A plane, static boxes [(half sizes, pos, euler)] and free objects [(ObjectSpec, pos,
+    quat)], compiled and forwarded."""
     spec = mujoco.MjSpec()
     spec.worldbody.add_geom(
         type=mujoco.mjtGeom.mjGEOM_PLANE,
@@ -23,6 +24,8 @@ def make_scene(objects=(), plane_z: float = 0.0, plane_normal_euler=(0.0, 0.0, 0
         pos=[0, 0, plane_z],
         euler=list(plane_normal_euler),
     )
+    for size, pos, euler in boxes:
+        spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=size, pos=pos, euler=euler)
     for i, (obj, pos, quat) in enumerate(objects):
         add_object(spec, obj, pos, quat, body_name=f"obj{i}")
     model = spec.compile()
@@ -197,13 +200,18 @@ def test_coarse_to_fine_equals_casting_every_pixel(stride: int) -> None:
         "tet",
         GeomSpec("mesh", vertices=np.array([[0, 0, 0], [0.06, 0, 0], [0, 0.06, 0], [0, 0, 0.06]])),
     )
+    table = ([0.25, 0.3, 0.02], [0.0, 0.0, -0.02], [0, 0, 0.3])  # static boxes, analytic path
+    leg = ([0.015, 0.015, 0.2], [0.2, -0.25, -0.2], [0.1, 0.2, 0.0])
+    bar = ([0.004, 0.3, 0.004], [-0.2, 0.0, 0.01], [0.0, 0.0, 0.7])  # thin static box
     model, data = make_scene(
-        [
+        plane_z=-0.4,
+        boxes=(table, leg, bar),
+        objects=[
             (rod, (0.0, 0.1, 0.05), (0.707, 0.707, 0, 0)),
             (bead, (-0.05, -0.05, 0.003), (1, 0, 0, 0)),
             (box, (0.1, -0.1, 0.03), (0.95, 0.1, 0.2, 0.2)),
             (tet, (-0.12, 0.05, 0.0), (1, 0, 0, 0)),
-        ]
+        ],
     )
     pose = look_at([0.5, 0.5, 0.7], [0, 0, 0])
     full = DepthSensor(model, SensorConfig(coarse_stride=1), camera=None).render_ideal(data, pose)
