@@ -80,7 +80,7 @@ def test_puma_kinematics_is_the_standard_dh_table():
         data.qpos[:] = q
         mujoco.mj_kinematics(model, data)
         T = np.eye(4)
-        for qi, (d, a, alpha) in zip(q, table):
+        for qi, (d, a, alpha) in zip(q, table, strict=True):
             T = T @ _dh(qi, d, a, alpha)
         T = T @ _dh(0, 0.05625, 0, 0)
         s = model.site("flange").id

@@ -11,7 +11,13 @@ from shapegrasp_env.sim.arm import ArmController, run_control
 from shapegrasp_env.sim.hand import FINGERS, HandConfig, HandController, finger_joint_positions
 from shapegrasp_env.sim.hand_frame import hand_pose
 from shapegrasp_env.sim.object_spec import GeomSpec, ObjectSpec
-from shapegrasp_env.sim.scene import OBJECT_SITE_XY, TABLE_TOP_Z, PlacedObject, SceneConfig, build_scene
+from shapegrasp_env.sim.scene import (
+    OBJECT_SITE_XY,
+    TABLE_TOP_Z,
+    PlacedObject,
+    SceneConfig,
+    build_scene,
+)
 from shapegrasp_env.sim.trial import TrialConfig, run_grasp_trial
 
 CYLINDER = ObjectSpec("cylinder", (GeomSpec("cylinder", (0.035, 0.08)),), mass=0.3)
@@ -89,7 +95,7 @@ def test_breakaway_on_a_cylinder_from_the_joint_trajectories():
     z = TABLE_TOP_Z + 0.08
     thin = ObjectSpec("thin", (GeomSpec("cylinder", (0.03, 0.08)),), mass=0.2)
     scene = build_scene("table", [PlacedObject(thin, (x, y, z))])
-    pose = hand_pose((x - 0.042, y, z), approach=(1, 0, 0), y_axis=(0, 0, 1))  # palm 12 mm off
+    pose = hand_pose((x - 0.05, y, z), approach=(1, 0, 0), y_axis=(0, 0, 1))  # palm 2 cm off
     out = run_grasp_trial(scene, pose, "cylindrical", TrialConfig(record=True, hold_s=0.0))
     traj = out.details["trajectory"]
     t, q = traj["t"], np.degrees(traj["q"])
@@ -100,7 +106,7 @@ def test_breakaway_on_a_cylinder_from_the_joint_trajectories():
         tb = out.details["breakaway_s"][f]
         assert 0.1 < tb < 1.0                       # on the cylinder, long before the limit
         after = t >= tb + 0.02
-        inner, outer = q[after, i, 0], q[after, i, 1]
+        inner, outer = q[after, i, 0], q[t >= tb, i, 1]
         assert np.ptp(inner) < 1.0                  # worm drive: the inner link stays put
         assert outer.max() - outer[0] > 3.0         # the outer link kept closing
         assert inner[-1] < 100.0 and outer[-1] < 47.0   # stopped short of its limits: stall

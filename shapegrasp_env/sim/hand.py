@@ -36,9 +36,10 @@ FINGERS = ("f1", "f2", "f3")
 class HandConfig:
     """TorqueSwitch and motion parameters of the hand (defaults: hardware.md)."""
 
-    breakaway_torque: float = 0.4
-    """Inner-link torque (N m) at which the clutch slips. Not published; chosen so that ~10 N at
-    the middle of the inner link breaks away while the free-motion load (~0.05 N m) does not."""
+    breakaway_torque: float = 0.8
+    """Inner-link torque (N m) at which the clutch slips. Not published; chosen so that ~20 N on
+    the middle of the inner link breaks away, while the free-motion load (~0.05 N m) and a
+    fingertip grazing the table do not (then the tip slides on along the table)."""
     close_speed: float = 2.44
     """Motor speed in inner-joint rad/s: 140 deg in ~1.0 s (hardware.md, unverified)."""
     outer_speed: float = 2.44
@@ -216,6 +217,5 @@ class HandController:
 
 def finger_joint_positions(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
     """(3, 2) inner/outer joint angles of fingers 1-3, for logging trajectories."""
-    return np.array(
-        [[data.qpos[model.joint(f"{f}_{p}").qposadr[0]] for p in ("inner", "outer")] for f in FINGERS]
-    )
+    adr = [[model.joint(f"{f}_{p}").qposadr[0] for p in ("inner", "outer")] for f in FINGERS]
+    return data.qpos[np.array(adr)]

@@ -23,7 +23,8 @@ def warning_counts(data: mujoco.MjData) -> np.ndarray:
     return np.asarray(data.warning.number, dtype=np.int64).copy()
 
 
-def check_state(model: mujoco.MjModel, data: mujoco.MjData, baseline: np.ndarray | None = None) -> None:
+def check_state(model: mujoco.MjModel, data: mujoco.MjData,
+                baseline: np.ndarray | None = None) -> None:
     """Raise ``SimulationError`` on new warnings (versus ``baseline``) or non-finite qpos/qvel."""
     counts = data.warning.number
     base = 0 if baseline is None else baseline
@@ -46,5 +47,6 @@ def step(model: mujoco.MjModel, data: mujoco.MjData, nstep: int = 1) -> None:
     t0 = data.time
     mujoco.mj_step(model, data, nstep)
     if data.time < t0:
-        raise SimulationError(f"simulation was reset (time went from {t0:.3f}s to {data.time:.3f}s)")
+        raise SimulationError(
+            f"simulation was reset (time went from {t0:.3f}s to {data.time:.3f}s)")
     check_state(model, data)

@@ -72,12 +72,14 @@ class SceneConfig:
         if not (0 < self.timestep <= 0.01):
             raise ValueError(f"SceneConfig.timestep must be in (0, 0.01], got {self.timestep}")
         if not (self.hand_friction > 0 and math.isfinite(self.hand_friction)):
-            raise ValueError(f"SceneConfig.hand_friction must be positive, got {self.hand_friction}")
+            raise ValueError(
+                f"SceneConfig.hand_friction must be positive, got {self.hand_friction}")
         if self.hand_object_condim not in (1, 3, 4, 6):
             raise ValueError(f"SceneConfig.hand_object_condim must be 1, 3, 4 or 6, got "
                              f"{self.hand_object_condim}")
         if not (0.0 <= self.tripod_adhesion <= 1.0):
-            raise ValueError(f"SceneConfig.tripod_adhesion must be in [0, 1], got {self.tripod_adhesion}")
+            raise ValueError(
+                f"SceneConfig.tripod_adhesion must be in [0, 1], got {self.tripod_adhesion}")
 
 
 class Scene:
@@ -225,8 +227,8 @@ def _add_hand_pairs(spec: mujoco.MjSpec, body_name: str, object_friction: float,
                     config: SceneConfig) -> None:
     """Explicit hand-object contact pairs; friction = geometric mean of hand and object."""
     mu = math.sqrt(config.hand_friction * object_friction)
-    hand_geoms = [g.name for g in spec.geoms if g.name.startswith(("bh8_palm_", "f1_", "f2_", "f3_"))
-                  and g.contype == 2]
+    hand_geoms = [g.name for g in spec.geoms
+                  if g.name.startswith(("bh8_palm_", "f1_", "f2_", "f3_")) and g.contype == 2]
     obj_geoms = [g.name for g in spec.body(body_name).geoms]
     for hg in hand_geoms:
         for og in obj_geoms:

@@ -45,7 +45,7 @@ class TrialConfig:
     approach_s: float = 1.0
     compliant_fraction: float = 0.4
     """Final fraction of the approach path run with lowered gains."""
-    compliant_scale: float = 0.03
+    compliant_scale: float = 0.01
     """Stiffness factor of the compliant stage (all six directions)."""
     settle_s: float = 0.2
     via_offsets: tuple[tuple[float, float], ...] = ((0.10, 0.0), (0.0, 0.10), (0.05, 0.05))
@@ -56,7 +56,8 @@ class TrialConfig:
     """Time the stalled hand keeps squeezing before the lift starts."""
     lift_s: float = 1.5
     collision_pos_tol: float = 0.025
-    """m: palm farther than this from the pre-grasp after the approach (while touching) = collision."""
+    """m: palm farther than this from the pre-grasp after the approach, while touching
+    something = collision."""
     collision_rot_tol: float = 0.25
     """rad: same for orientation."""
     lift_success_fraction: float = 0.8
@@ -101,8 +102,10 @@ class _Abort(Exception):
         self.reason = reason
 
 
-def run_grasp_trial(scene, world_T_hand: np.ndarray, preshape: Literal["spherical", "cylindrical"],
-                    config: TrialConfig | None = None, object_body: str | None = None) -> TrialOutcome:
+def run_grasp_trial(scene, world_T_hand: np.ndarray,
+                    preshape: Literal["spherical", "cylindrical"],
+                    config: TrialConfig | None = None,
+                    object_body: str | None = None) -> TrialOutcome:
     """Run one physical grasp trial from the scene's current state (see module docstring).
 
     ``object_body`` is the object to grasp; default: the object nearest the pre-grasp.

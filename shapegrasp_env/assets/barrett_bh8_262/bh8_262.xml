@@ -30,8 +30,10 @@
            dynamic contacts and objects only through explicit pairs made by scene.py (whose
            friction combines the hand material's and the object's); never itself or the arm -->
       <default class="bh8_collision">
+        <!-- friction 0.3: aluminium against the (laminate) table; MuJoCo uses the larger of
+             the two geoms' values. Against objects the pair friction applies (scene.py). -->
         <geom contype="2" conaffinity="0" group="3" density="0" condim="3" material="bh8_aluminium"
-              friction="0.5 0.005 0.0001"/>
+              friction="0.3 0.005 0.0001"/>
       </default>
       <!-- finger servos: the motor position is the actuator's activation, integrated from the
            commanded speed (ctrl, rad/s) every physics step so the target moves smoothly between

@@ -37,7 +37,9 @@
     <geom name="floor" class="environment" type="plane" size="3 3 0.05" material="floor"/>
     <!-- table top 0.40 m high (TABLE_TOP_Z), 0.6 x 0.8 m, its near edge 0.25 m from the base -->
     <body name="table" pos="0.55 0 0">
-      <geom name="table_top" class="environment" type="box" size="0.30 0.40 0.02" pos="0 0 0.38" material="wood"/>
+      <!-- friction 0.3: laminate top (the hand's fingertips slide on it) -->
+      <geom name="table_top" class="environment" type="box" size="0.30 0.40 0.02" pos="0 0 0.38"
+            material="wood" friction="0.3 0.005 0.0001"/>
       <geom class="environment" type="box" size="0.02 0.02 0.18" pos="0.26 0.36 0.18" contype="0" conaffinity="0" material="wood"/>
       <geom class="environment" type="box" size="0.02 0.02 0.18" pos="0.26 -0.36 0.18" contype="0" conaffinity="0" material="wood"/>
       <geom class="environment" type="box" size="0.02 0.02 0.18" pos="-0.26 0.36 0.18" contype="0" conaffinity="0" material="wood"/>

@@ -1,0 +1,195 @@
+"""Grasp trials decided by physics: success, each failure reason, determinism."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from shapegrasp_env.sim import physics
+from shapegrasp_env.sim.hand import FINGERS
+from shapegrasp_env.sim.hand_frame import hand_pose
+from shapegrasp_env.sim.object_spec import GeomSpec, ObjectSpec
+from shapegrasp_env.sim.scene import (
+    OBJECT_SITE_XY,
+    TABLE_TOP_Z,
+    TRIPOD_TOP_Z,
+    PlacedObject,
+    build_scene,
+)
+from shapegrasp_env.sim.trial import REASONS, TrialConfig, run_grasp_trial
+
+X, Y = OBJECT_SITE_XY
+CYLINDER = ObjectSpec("cylinder", (GeomSpec("cylinder", (0.035, 0.08)),), mass=0.3)
+BALL = ObjectSpec("ball", (GeomSpec("sphere", (0.06,)),), mass=0.2)
+LYING = ObjectSpec("lying", (GeomSpec("cylinder", (0.03, 0.08)),), mass=0.2)
+LYING_QUAT = (math.cos(math.pi / 4), math.sin(math.pi / 4), 0.0, 0.0)  # axis along world y
+
+
+def _upright_cylinder_trial(config: TrialConfig | None = None, dx: float = 0.0, dy: float = 0.0):
+    """Side grasp from the robot's side, palm 15 mm in front of the cylinder; the object
+    can be displaced by (dx, dy) from where the pre-grasp expects it."""
+    z = TABLE_TOP_Z + 0.08
+    scene = build_scene("table", [PlacedObject(CYLINDER, (X + dx, Y + dy, z))])
+    pose = hand_pose((X - 0.05, Y, z), approach=(1, 0, 0), y_axis=(0, 0, 1))
+    return scene, run_grasp_trial(scene, pose, "cylindrical", config)
+
+
+def _ball_from_above(spec: ObjectSpec, kind: str = "table"):
+    top = TRIPOD_TOP_Z if kind == "tripod" else TABLE_TOP_Z
+    r = spec.geoms[0].size[0]
+    scene = build_scene(kind, [PlacedObject(spec, (X, Y, top + r))])
+    # palm 5 mm above the ball; the spherical preshape's fingertips clear the table
+    pose = hand_pose((X, Y, top + 2 * r + 0.005), approach=(0, 0, -1), y_axis=(0, -1, 0))
+    return scene, run_grasp_trial(scene, pose, "spherical")
+
+
+def _held(out) -> None:
+    assert out.success, (out.reason, out.details)
+    assert out.reason is None
+    assert out.lift_height > 0.8 * 0.30
+    assert out.details["contacts_end"] > 0
+    assert out.sim_time > 10.0  # the whole 10 s hold was simulated
+
+
+def test_upright_cylinder_is_grasped_and_held_for_10_s():
+    scene, out = _upright_cylinder_trial()
+    _held(out)
+    assert out.object_body == "cylinder"
+    # still in the hand at the end: object moved with the palm, not just lifted once
+    palm = scene.palm_pose()[:3, 3]
+    assert np.linalg.norm(scene.object_pos("cylinder") - palm) < 0.1
+
+
+def test_ball_on_the_table_is_grasped_from_above_and_held():
+    _, out = _ball_from_above(BALL)
+    _held(out)
+
+
+def test_lying_cylinder_is_picked_from_above_with_fingertips_sliding_on_the_table():
+    z = TABLE_TOP_Z + 0.03
+    scene = build_scene("table", [PlacedObject(LYING, (X, Y, z), LYING_QUAT)])
+    # palm 5.5 cm above the cylinder: closing fingertips reach down to the table
+    pose = hand_pose((X, Y, TABLE_TOP_Z + 0.115), approach=(0, 0, -1), y_axis=(0, 1, 0))
+    out = run_grasp_trial(scene, pose, "cylindrical", TrialConfig(record=True))
+    _held(out)
+    traj = out.details["trajectory"]
+    slid = False
+    for i in range(len(FINGERS)):
+        touching = np.nonzero(traj["tip_env"][:, i])[0]
+        if len(touching) < 2:
+            continue
+        tips = traj["tip_pos"][touching, i, :2]
+        # horizontal travel of the fingertip while it touched the table
+        slid |= float(np.linalg.norm(tips[-1] - tips[0])) > 0.01
+    assert slid
+
+
+def test_same_pregrasp_30_cm_from_the_object_fails_with_no_contact():
+    _, out = _upright_cylinder_trial(dy=-0.30)
+    assert not out.success and out.reason == "no_contact"
+
+
+def test_pose_out_of_reach_fails_with_unreachable():
+    scene = build_scene("table", [PlacedObject(CYLINDER, (X, Y, TABLE_TOP_Z + 0.08))])
+    pose = hand_pose((1.6, 0.0, 0.5), approach=(1, 0, 0), y_axis=(0, 0, 1))
+    q_before = scene.arm_q
+    out = run_grasp_trial(scene, pose, "cylindrical")
+    assert out.reason == "unreachable" and not out.success
+    assert np.array_equal(scene.arm_q, q_before)  # nothing was simulated
+
+
+def test_low_friction_ball_slips_where_the_normal_one_holds():
+    """Side grasp of a heavy ball: friction holds it (the fingers' plane passes its centre)."""
+    outcomes = {}
+    for friction in (0.8, 0.02):
+        ball = ObjectSpec("ball", (GeomSpec("sphere", (0.06,)),), mass=1.0, friction=friction)
+        z = TABLE_TOP_Z + 0.06
+        scene = build_scene("table", [PlacedObject(ball, (X, Y, z))])
+        pose = hand_pose((X - 0.072, Y, z), approach=(1, 0, 0), y_axis=(0, 0, 1))
+        outcomes[friction] = run_grasp_trial(scene, pose, "cylindrical")
+    _held(outcomes[0.8])
+    assert outcomes[0.02].reason in ("slipped", "dropped")
+    assert outcomes[0.02].lift_height < 0.1
+
+
+def test_lowered_breakaway_threshold_makes_the_ball_grasp_fail():
+    """Premature breakaway (paper sec. VI): the inner links stop before touching the ball."""
+    from shapegrasp_env.sim.hand import HandConfig
+    from shapegrasp_env.sim.scene import SceneConfig
+
+    r = BALL.geoms[0].size[0]
+    scene = build_scene("table", [PlacedObject(BALL, (X, Y, TABLE_TOP_Z + r))],
+                        SceneConfig(hand=HandConfig(breakaway_torque=0.01)))
+    pose = hand_pose((X, Y, TABLE_TOP_Z + 2 * r + 0.005), approach=(0, 0, -1), y_axis=(0, -1, 0))
+    out = run_grasp_trial(scene, pose, "spherical")
+    assert not out.success
+    assert all(t is not None and t < 0.15 for t in out.details["breakaway_s"].values())
+
+
+def test_upright_cylinder_on_the_tripod_is_grasped():
+    z = TRIPOD_TOP_Z + 0.08
+    scene = build_scene("tripod", [PlacedObject(CYLINDER, (X, Y, z))])
+    pose = hand_pose((X - 0.05, Y, z), approach=(1, 0, 0), y_axis=(0, 0, 1))
+    _held(run_grasp_trial(scene, pose, "cylindrical"))
+
+
+def test_tripod_holds_the_object_quasi_statically():
+    """The sticky top keeps a tall cylinder up against a sideways push that would topple it."""
+    z = TRIPOD_TOP_Z + 0.08
+    for adhesion, stays in ((1.0, True), (0.0, False)):
+        from shapegrasp_env.sim.scene import SceneConfig
+
+        scene = build_scene("tripod", [PlacedObject(CYLINDER, (X, Y, z))],
+                            SceneConfig(tripod_adhesion=adhesion))
+        body = scene.model.body("cylinder").id
+        for _ in range(100):  # 0.2 s push of 1 N at the centre of mass
+            scene.data.xfrc_applied[body, :3] = (1.0, 0.0, 0.0)
+            physics.step(scene.model, scene.data, 1)
+        scene.data.xfrc_applied[body] = 0.0
+        physics.step(scene.model, scene.data, 500)
+        upright = scene.data.xmat[body].reshape(3, 3)[2, 2] > 0.99
+        assert upright == stays
+
+
+def test_same_inputs_give_the_same_outcome_and_final_state():
+    config = TrialConfig(hold_s=1.0)
+    scene_a, a = _upright_cylinder_trial(config)
+    scene_b, b = _upright_cylinder_trial(config)
+    assert (a.success, a.reason, a.lift_height, a.sim_time) == (b.success, b.reason, b.lift_height,
+                                                               b.sim_time)
+    assert np.array_equal(scene_a.data.qpos, scene_b.data.qpos)
+    assert np.array_equal(scene_a.data.qvel, scene_b.data.qvel)
+
+
+def test_a_blow_up_is_reported_as_sim_error():
+    z = TABLE_TOP_Z + 0.08
+    scene = build_scene("table", [PlacedObject(CYLINDER, (X, Y, z))])
+    scene.data.qvel[-1] = np.nan  # a corrupted state must not be reset away silently
+    pose = hand_pose((X - 0.05, Y, z), approach=(1, 0, 0), y_axis=(0, 0, 1))
+    out = run_grasp_trial(scene, pose, "cylindrical")
+    assert out.reason == "sim_error"
+    assert "BADQVEL" in out.details["error"] or "non-finite" in out.details["error"]
+
+
+def test_physics_step_raises_on_mujoco_warnings():
+    scene = build_scene("table")
+    scene.data.qacc_warmstart[:] = 0
+    scene.data.qpos[0] = np.inf
+    with pytest.raises(physics.SimulationError):
+        physics.step(scene.model, scene.data, 5)
+
+
+def test_bad_inputs_are_rejected():
+    scene = build_scene("table", [PlacedObject(CYLINDER, (X, Y, TABLE_TOP_Z + 0.08))])
+    with pytest.raises(ValueError, match="preshape"):
+        run_grasp_trial(scene, np.eye(4), "pinch")
+    with pytest.raises(ValueError, match="4x4"):
+        run_grasp_trial(scene, np.eye(3), "spherical")
+    with pytest.raises(ValueError, match="object_body"):
+        run_grasp_trial(scene, np.eye(4), "spherical", object_body="nope")
+    with pytest.raises(ValueError, match="lift_height"):
+        TrialConfig(lift_height=0.0)
+    assert set(REASONS) == {"unreachable", "collision", "no_contact", "slipped", "dropped",
+                            "sim_error"}
