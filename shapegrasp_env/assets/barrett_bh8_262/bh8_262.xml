@@ -73,11 +73,13 @@
       <geom name="bh8_palm_body" class="bh8_collision" type="cylinder" size="0.045 0.036" pos="0 0 0.036"/>
       <geom name="bh8_palm_plate" class="bh8_collision" type="box" size="0.05 0.045 0.004" pos="0 0 0.076"/>
       <site name="palm" pos="0 0 0.08" size="0.006" rgba="1 0 0 1" group="4"/>
-      <!-- depth sensor bracket (the paper's Xtion on the wrist): 0.12 m to the -y side of the
-           palm, clear of the fingers, looking along +z. MuJoCo cameras look along their -z with
+      <!-- depth sensor (the paper's Xtion on the wrist, Fig. 1) on a bracket 0.13 m to the -y
+           side of the palm centre, 1 cm behind the palm face, looking along +z: the open
+           fingers stay outside its 58 x 45 deg view. MuJoCo cameras look along their -z with
            y up: quat (0 1 0 0) = 180 deg about x maps camera -z to hand +z. -->
-      <geom class="bh8_visual" type="box" size="0.018 0.05 0.015" pos="0 -0.11 0.03" rgba="0.1 0.1 0.1 1"/>
-      <camera name="wrist_depth" pos="0 -0.12 0.046" quat="0 1 0 0" fovy="45"/>
+      <geom class="bh8_visual" type="box" size="0.018 0.045 0.006" pos="0 -0.085 0.064" rgba="0.1 0.1 0.1 1"/>
+      <geom class="bh8_visual" type="box" size="0.09 0.015 0.012" pos="0 -0.13 0.058" rgba="0.1 0.1 0.1 1"/>
+      <camera name="wrist_depth" pos="0 -0.13 0.07" quat="0 1 0 0" fovy="45"/>
 
       <!-- finger 1: spread knuckle at +y (Aw = 25 mm), spreading outward about +z -->
       <body name="f1_knuckle" pos="0 0.025 0.08">
