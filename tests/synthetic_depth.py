@@ -106,7 +106,7 @@ def matches(primitive, truth: Truth) -> dict[str, bool]:
                     best = (dist, n, face_c, sorted(np.delete(size3, k)))
         _, n, face_c, face = best
         size = sorted(primitive.size[:2])
-        out["face"] = all(abs(s - t) <= 0.2 * t for s, t in zip(size, face))
+        out["face"] = all(abs(s - t) <= 0.2 * t for s, t in zip(size, face, strict=True))
         out["axis"] = axis_angle_deg(primitive.normal, n) <= 15.0
         out["center"] = float(np.linalg.norm(primitive.center - face_c)) <= 0.02
         return out

@@ -100,7 +100,7 @@ def test_detection_is_deterministic_for_a_seed():
     a = PIPE.detect(depth, INTRINSICS, T, rng=np.random.default_rng(5))
     b = PIPE.detect(depth, INTRINSICS, T, rng=np.random.default_rng(5))
     assert len(a.pregrasps) == len(b.pregrasps) > 0
-    for p, q in zip(a.pregrasps, b.pregrasps):
+    for p, q in zip(a.pregrasps, b.pregrasps, strict=True):
         assert p.strategy == q.strategy and p.score == q.score
         assert np.array_equal(p.pose, q.pose)
 

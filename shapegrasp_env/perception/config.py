@@ -19,7 +19,8 @@ from shapegrasp_env.config import ConfigError
 class NormalsConfig:
     """Per-pixel normals and surface variation from box-filtered covariances."""
 
-    window_px: int = 7  # odd box side at 320x240: ~2.4 cm patch at 1 m, enough points for 2 mm noise
+    # odd box side at 320x240: ~2.4 cm patch at 1 m, enough points for 2 mm noise
+    window_px: int = 7
     min_valid_fraction: float = 0.5  # a pixel needs this share of valid neighbours in its window
     reference_width: int = 320  # window_px is for this image width; scaled linearly otherwise
 
@@ -236,7 +237,8 @@ def _check(c: PerceptionConfig) -> None:
 
     need(c.normals.window_px >= 3 and c.normals.window_px % 2 == 1, "normals.window_px",
          "must be an odd integer >= 3")
-    need(0.0 < c.normals.min_valid_fraction <= 1.0, "normals.min_valid_fraction", "must be in (0, 1]")
+    need(0.0 < c.normals.min_valid_fraction <= 1.0, "normals.min_valid_fraction",
+         "must be in (0, 1]")
     need(len(c.segmentation.threshold_sets) >= 1, "segmentation.threshold_sets", "needs one set")
     for i, t in enumerate(c.segmentation.threshold_sets):
         need(t.t_depth > 0 and 0 < t.t_angle_deg < 90 and t.t_curvature > 0,

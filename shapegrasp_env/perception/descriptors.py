@@ -23,7 +23,11 @@ from scipy.ndimage import binary_dilation
 from shapegrasp_env.perception.camera import CameraIntrinsics
 from shapegrasp_env.perception.config import PerceptionConfig
 from shapegrasp_env.perception.fitting import BatchFit, fit_cylinders, fit_planes, fit_spheres
-from shapegrasp_env.perception.geometry2d import convex_hull, min_area_rectangle, min_enclosing_circle
+from shapegrasp_env.perception.geometry2d import (
+    convex_hull,
+    min_area_rectangle,
+    min_enclosing_circle,
+)
 from shapegrasp_env.perception.normals import SurfaceImage
 from shapegrasp_env.perception.primitives import (
     BoxPrimitive,
@@ -50,7 +54,8 @@ def _ramp(x: np.ndarray, zero: float, one: float) -> np.ndarray:
 
 
 def describe(surface: SurfaceImage, segments: list[Segment], intrinsics: CameraIntrinsics,
-             config: PerceptionConfig, rng: np.random.Generator, window_px: int) -> list[Hypothesis]:
+             config: PerceptionConfig, rng: np.random.Generator,
+             window_px: int) -> list[Hypothesis]:
     """All descriptor hypotheses of all segments of one frame."""
     if not segments:
         return []
@@ -99,7 +104,8 @@ def describe(surface: SurfaceImage, segments: list[Segment], intrinsics: CameraI
     for i, seg in enumerate(kept):
         n_px = len(seg.pixels)
 
-        def quality(fit: BatchFit, vis: float, shape: float, ev: float) -> FitQuality:
+        def quality(fit: BatchFit, vis: float, shape: float, ev: float, i: int = i,
+                    seg: Segment = seg, n_px: int = n_px) -> FitQuality:
             v = float(np.clip(vis / rc.visibility_full, 0.0, 1.0))
             v *= min(1.0, rc.visibility_max / max(vis, 1e-9))
             score = float(fit.inlier_ratio[i]) * v * shape * ev
@@ -164,8 +170,8 @@ def _planar(surface: SurfaceImage, seg: Segment, point: np.ndarray, normal: np.n
             base: FitQuality, config: PerceptionConfig, window_px: int,
             f2: float) -> list[Hypothesis]:
     """Box and disk hypotheses from one plane fit."""
-    pts = _grow(surface, seg, point, normal, 0.5 * config.ransac.inlier_distance, window_px // 2 + 1,
-                config.segmentation.edge_curvature)
+    pts = _grow(surface, seg, point, normal, 0.5 * config.ransac.inlier_distance,
+                window_px // 2 + 1, config.segmentation.edge_curvature)
     helper = np.array([1.0, 0, 0]) if abs(normal[0]) < 0.9 else np.array([0, 1.0, 0])
     e1 = np.cross(normal, helper)
     e1 /= np.linalg.norm(e1)
@@ -180,7 +186,8 @@ def _planar(surface: SurfaceImage, seg: Segment, point: np.ndarray, normal: np.n
     def lift(c2: np.ndarray) -> np.ndarray:
         return point + c2[0] * e1 + c2[1] * e2
 
-    def with_shape(shape: float, exponent: float, center: np.ndarray, face_area: float) -> FitQuality:
+    def with_shape(shape: float, exponent: float, center: np.ndarray,
+                   face_area: float) -> FitQuality:
         # visibility as for the curved descriptors: the (grown) segment must cover the face
         # it claims, seen from the camera; rejects thin strips grown into wide rectangles
         view = center / max(np.linalg.norm(center), 1e-9)

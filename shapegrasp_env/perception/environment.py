@@ -6,8 +6,8 @@ Both look at the depth points around a pre-grasp, in the camera frame:
   the grasped primitive give ``g_points``, their mean normal ``e_surface``; ``g_maxpoints``
   is the number of pixels a surface filling the volume's footprint would produce at that
   distance, times the cosine between ``e_surface`` and the line of sight (a table seen at a
-  grazing angle cannot give more). The pose is chosen in its region by a bounded optimization (coarse grid, then
-  Powell within the bounds) of
+  grazing angle cannot give more). The pose is chosen in its region by a bounded
+  optimization (coarse grid, then Powell within the bounds) of
   ``-w * min(1, g_points / g_maxpoints) * <-g_approach, e_surface> + d(q, 0)``.
   The paper prints the first term without the minus sign but calls it an orientation error
   to be minimised, and its Fig. 4b has the palm turn to face the table: aligning
@@ -127,7 +127,8 @@ def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.nd
     if len(pts) and costs.min() < costs[0]:
         # bounded local search within one grid cell of the best grid point
         cell = [(hi - lo) / (rc.grid_steps - 1) if hi > lo else 0.0 for lo, hi in bounds]
-        local = [(max(lo, q - c), min(hi, q + c)) for (lo, hi), q, c in zip(bounds, q0, cell)]
+        local = [(max(lo, q - c), min(hi, q + c))
+                 for (lo, hi), q, c in zip(bounds, q0, cell, strict=True)]
         res = minimize(lambda q: float(evaluate(q[None])[0][0]), q0, method="Powell",
                        bounds=local, options={"maxfev": rc.local_evaluations, "xtol": 1e-2})
         q_best = res.x if res.fun <= costs.min() else q0

@@ -86,7 +86,8 @@ def fit_spheres(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iteratio
     c = (q1 + q2) / 2
     r = -(s + t) / 2
     gap = np.sqrt(_dot(q1 - q2, q1 - q2))
-    valid = (den > 1e-4) & (s < 0) & (t < 0) & (r > 0.5 * r_min) & (r < 1.5 * r_max) & (gap < 0.5 * r)
+    valid = (den > 1e-4) & (s < 0) & (t < 0) & (gap < 0.5 * r)
+    valid &= (r > 0.5 * r_min) & (r < 1.5 * r_max)
     res, cos_n = _sphere_residuals(P, N, c, r)
     inl, _ = _score(res, cos_n, tau, cos_t)
     best = _pick(valid, inl)

@@ -16,7 +16,11 @@ from shapegrasp_env.perception.camera import CameraIntrinsics
 from shapegrasp_env.perception.centroid import centroid_from_points
 from shapegrasp_env.perception.config import PerceptionConfig, scaled_area_px, scaled_px
 from shapegrasp_env.perception.descriptors import Hypothesis, describe
-from shapegrasp_env.perception.environment import environment_cloud, refine_pregrasp, sweep_collisions
+from shapegrasp_env.perception.environment import (
+    environment_cloud,
+    refine_pregrasp,
+    sweep_collisions,
+)
 from shapegrasp_env.perception.normals import estimate_surface, point_image
 from shapegrasp_env.perception.pregrasp import PreGrasp, Region, pregrasps_for
 from shapegrasp_env.perception.segmentation import segment_soup
@@ -88,7 +92,7 @@ class PerceptionPipeline:
             return Detection(pregrasps=[], timings_ms=timings)
         w = intrinsics.width
         ref = cfg.normals.reference_width
-        window = scaled_px(cfg.normals.window_px, w, ref, odd=True)
+        window = max(3, scaled_px(cfg.normals.window_px, w, ref, odd=True))
         surface = estimate_surface(points, valid, window, cfg.normals.min_valid_fraction)
         lap("normals")
         segments = segment_soup(surface, cfg.segmentation.threshold_sets,
@@ -133,7 +137,7 @@ class PerceptionPipeline:
                 surface, acc_stride, intrinsics.fx, intrinsics.fy)
             hits = sweep_collisions(np.stack([p.pose for p in candidates]), acc_cloud, cfg)
             kept = []
-            for pg, n in zip(candidates, hits):
+            for pg, n in zip(candidates, hits, strict=True):
                 pg.collisions = int(round(n))
                 if n > cfg.accessibility.max_collisions:
                     continue

@@ -45,9 +45,10 @@ def segment_image(surface: SurfaceImage, thresholds: ThresholdSet,
                   depth_floor: float = 0.7) -> np.ndarray:
     """(H, W) int labels of one segmentation; -1 for pixels in no segment.
 
-    The depth threshold grows with z^2 (see ``ThresholdSet``). The pixel-pair graph is labelled on a (2H-1, 2W-1) grid whose even cells are pixels and
-    whose odd cells between two pixels are set when that pair satisfies the predicate; the
-    4-connected components of that grid (``scipy.ndimage.label``) are the flood fill.
+    The depth threshold grows with z^2 (see ``ThresholdSet``). The pixel-pair graph is
+    labelled on a (2H-1, 2W-1) grid whose even cells are pixels and whose odd cells between
+    two pixels are set when that pair satisfies the predicate; the 4-connected components
+    of that grid (``scipy.ndimage.label``) are the flood fill.
     """
     h, w = surface.valid.shape
     z = surface.points[..., 2]
@@ -92,7 +93,7 @@ def segment_soup(surface: SurfaceImage, threshold_sets: tuple[ThresholdSet, ...]
         pix_sorted = inside[order]
         starts = np.flatnonzero(np.r_[True, lab_sorted[1:] != lab_sorted[:-1]])
         ends = np.r_[starts[1:], len(lab_sorted)]
-        for s, e in zip(starts, ends):
+        for s, e in zip(starts, ends, strict=True):
             pixels = pix_sorted[s:e]
             key = (len(pixels), int(pixels[0]), int(pixels[-1]), int(pixels[len(pixels) // 2]))
             if key in seen:  # the same region again from a looser threshold set

@@ -198,7 +198,8 @@ def render_depth(
         )
         zf = zf + rng.standard_normal(len(zf)) * sigma
         fb = intrinsics.fx * noise.baseline
-        disp = np.round(fb / np.maximum(zf, 1e-3) / noise.disparity_step_px) * noise.disparity_step_px
+        step = noise.disparity_step_px
+        disp = np.round(fb / np.maximum(zf, 1e-3) / step) * step
         zf = fb / np.maximum(disp, 1e-9)
         bad = (~finite) | (theta > np.radians(noise.max_incidence_deg))
         bad |= (zf < noise.min_range) | (zf > noise.max_range)
@@ -213,11 +214,13 @@ def table_scene(table_height: float = 0.0) -> Plane:
     return Plane(point=(0.0, 0.0, table_height), normal=(0.0, 0.0, 1.0))
 
 
-def camera_on_sphere(target, distance: float, elevation_deg: float, azimuth_deg: float) -> np.ndarray:
+def camera_on_sphere(target, distance: float, elevation_deg: float,
+                     azimuth_deg: float) -> np.ndarray:
     """``world_T_camera`` looking at ``target`` from ``distance`` at the given elevation/azimuth."""
     el, az = np.radians(elevation_deg), np.radians(azimuth_deg)
     target = np.asarray(target, float)
-    eye = target + distance * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    eye = target + distance * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az),
+                                        np.sin(el)])
     return look_at(eye, target)
 
 
@@ -228,6 +231,7 @@ def several_objects_scene() -> list:
         Sphere(center=(0.0, 0.0, 0.04), radius=0.04),
         Cylinder(center=(0.15, 0.12, 0.08), axis=(0, 0, 1), radius=0.035, height=0.16),
         Cylinder(center=(-0.12, 0.15, 0.03), axis=(1, 0.3, 0), radius=0.03, height=0.18),
-        Box(center=(0.15, -0.12, 0.05), rotation=tuple(map(tuple, np.eye(3))), size=(0.06, 0.1, 0.1)),
+        Box(center=(0.15, -0.12, 0.05), rotation=tuple(map(tuple, np.eye(3))),
+            size=(0.06, 0.1, 0.1)),
         disk(center=(-0.12, -0.13, 0.008), normal=(0, 0, 1), radius=0.06, thickness=0.016),
     ]

@@ -3,10 +3,9 @@
 Each frame's pre-grasps are associated with existing tracks of the same strategy and
 preshape whose palm position and hand axes (approach and closing axis) are close; the
 association is greedy, most similar pairs first, one pre-grasp per track. A track is
-*confirmed* while it was seen at ``min_rate_hz`` or more over the last ``window_s``
-(before a full window has elapsed since the first frame: over the time elapsed, counting
-the current frame, so a hypothesis seen in every frame of a >= 3 Hz stream passes at
-once after its second frame). Unconfirmed hypotheses are the noise the paper filters out.
+*confirmed* while it was seen at ``min_rate_hz`` or more over the last ``window_s`` (see
+``Track.rate``: a hypothesis seen in every frame of a >= 3 Hz stream passes from its
+second frame on). Unconfirmed hypotheses are the noise the paper filters out.
 """
 
 from __future__ import annotations
@@ -32,11 +31,14 @@ class Track:
     def last_seen(self) -> float:
         return self.hits[-1]
 
-    def rate(self, now: float, window_s: float, elapsed: float) -> float:
-        """Sightings per second over the window (or the elapsed time if shorter)."""
-        span = min(window_s, elapsed)
-        n = sum(1 for t in self.hits if t > now - window_s - 1e-9)
-        return n / span if span > 0 else 0.0
+    def rate(self, now: float, window_s: float) -> float:
+        """Sightings per second over the last ``window_s``: (n - 1) intervals between the n
+        sightings in the window, over the time from the first of them to ``now`` (so a
+        hypothesis that stopped appearing decays, and one seen once has rate 0)."""
+        inside = [t for t in self.hits if t > now - window_s - 1e-9]
+        if len(inside) < 2 or now <= inside[0]:
+            return 0.0
+        return (len(inside) - 1) / (now - inside[0])
 
 
 def _angle(a: np.ndarray, b: np.ndarray) -> float:
@@ -50,9 +52,7 @@ class HypothesisTracker:
         self.config = config or TrackingConfig()
         self.tracks: list[Track] = []
         self._next_id = 0
-        self._first_time: float | None = None
         self._last_time: float | None = None
-        self._mean_dt: float | None = None
 
     def reset(self) -> None:
         """Forget everything (new viewpoint or scene)."""
@@ -81,11 +81,6 @@ class HypothesisTracker:
             raise ValueError(f"timestamp must be finite, got {timestamp}")
         if self._last_time is not None and timestamp < self._last_time:
             raise ValueError(f"timestamps must not decrease: {timestamp} < {self._last_time}")
-        if self._first_time is None:
-            self._first_time = timestamp
-        if self._last_time is not None and timestamp > self._last_time:
-            dt = timestamp - self._last_time
-            self._mean_dt = dt if self._mean_dt is None else 0.8 * self._mean_dt + 0.2 * dt
         self._last_time = timestamp
 
         pairs = []
@@ -122,11 +117,8 @@ class HypothesisTracker:
         if self._last_time is None:
             return []
         now = self._last_time if now is None else now
-        if self._mean_dt is None:
-            return []  # one frame: no rate yet
-        elapsed = now - self._first_time + self._mean_dt
         out = [tr.latest for tr in self.tracks
-               if tr.rate(now, self.config.window_s, elapsed) >= self.config.min_rate_hz - 1e-9]
+               if tr.rate(now, self.config.window_s) >= self.config.min_rate_hz * (1 - 1e-9)]
         return sorted(out, key=lambda p: -p.score)
 
     def track_of(self, pregrasp: PreGrasp) -> Track | None:
