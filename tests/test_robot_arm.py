@@ -87,11 +87,7 @@ def test_operational_space_law_holds_and_tracks_a_pose():
         arm = ArmController(scene)
         start = scene.palm_pose()
         arm.hold_pose(start, scale)
-        body = scene.model.body("bh8_palm").id
-
-        def push() -> None:
-            scene.data.xfrc_applied[body, :3] = (0.0, 0.0, 10.0)
-
-        run_control(scene, arm, 1.0, push)
+        scene.data.xfrc_applied[scene.model.body("bh8_palm").id, :3] = (0.0, 0.0, 10.0)
+        run_control(scene, arm, 1.0)
         deflection[scale] = np.linalg.norm(scene.palm_pose()[:3, 3] - start[:3, 3])
     assert deflection[0.01] > 10 * deflection[1.0]
