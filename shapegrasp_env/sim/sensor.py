@@ -167,29 +167,36 @@ class DepthSensor:
         self._rays = rays
         self._rx, self._ry = rays[:, 0].astype(np.float32), rays[:, 1].astype(np.float32)
         self._rinv = (1.0 / np.linalg.norm(rays, axis=1)).astype(np.float32)
-        hc, wc = (H - 1) // s + 1, (W - 1) // s + 1
-        self._hc, self._wc = hc, wc
-        vv, uu = np.divmod(np.arange(H * W), W)
-        corner = (vv % s == 0) & (uu % s == 0)
-        self._corner_pix = np.flatnonzero(corner)  # row-major = coarse grid order
-        self._corner_rays = rays[self._corner_pix]
-        if s == 1 or hc < 2 or wc < 2:
-            self._interp = False
+        self._interp = s > 1
+        if not self._interp:
             return
-        self._interp = True
-        bi = np.minimum(vv // s, hc - 2)
-        bj = np.minimum(uu // s, wc - 2)
-        self._beyond = (vv > (hc - 1) * s) | (uu > (wc - 1) * s)
-        self._block = bi * (wc - 1) + bj
-        self._c00 = bi * wc + bj
-        self._is_corner = corner
-        cols, rows = np.arange(W), np.arange(H)
-        self._bj = np.minimum(cols // s, wc - 2)
-        self._bi = np.minimum(rows // s, hc - 2)
-        self._wu1 = np.clip((cols - self._bj * s) / s, 0.0, 1.0).astype(np.float32)
+        # Grid lines every s pixels and at the last row/column; tiles are the pixels from one
+        # grid line up to (not including) the next, the last tile including the image border.
+        cols = np.union1d(np.arange(0, W, s), [W - 1])
+        rows = np.union1d(np.arange(0, H, s), [H - 1])
+        wc, hc = len(cols), len(rows)
+        self._hc, self._wc = hc, wc
+        self._corner_pix = (rows[:, None] * W + cols[None, :]).ravel()  # row-major grid
+        self._corner_rays = rays[self._corner_pix]
+        self._bj = np.minimum(np.searchsorted(cols, np.arange(W), "right") - 1, wc - 2)
+        self._bi = np.minimum(np.searchsorted(rows, np.arange(H), "right") - 1, hc - 2)
+        self._wu1 = ((np.arange(W) - cols[self._bj]) / np.diff(cols)[self._bj]).astype(np.float32)
         self._wu0 = 1.0 - self._wu1
-        self._wv1 = np.clip((rows - self._bi * s) / s, 0.0, 1.0).astype(np.float32)
+        self._wv1 = ((np.arange(H) - rows[self._bi]) / np.diff(rows)[self._bi]).astype(np.float32)
         self._wv0 = 1.0 - self._wv1
+        self._c00 = (self._bi[:, None] * wc + self._bj[None, :]).ravel()
+        # Pixels of each tile (padded by repetition to equal length), grid pixels left out.
+        is_grid = np.zeros(H * W, dtype=bool)
+        is_grid[self._corner_pix] = True
+        tile = (self._bi[:, None] * (wc - 1) + self._bj[None, :]).ravel()
+        order = np.argsort(tile, kind="stable")
+        counts = np.bincount(tile, minlength=(hc - 1) * (wc - 1))
+        width = counts.max()
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        slot = np.arange(width)[None, :]
+        take = starts[:, None] + np.minimum(slot, counts[:, None] - 1)
+        tiles = order[take]  # (tiles, width) pixel indices
+        self._tile_pix = np.where(is_grid[tiles], -1, tiles)
 
     # ---------------------------------------------------------------- per frame
     def capture(
@@ -271,15 +278,15 @@ class DepthSensor:
         # Blocks around the image of a box corner are cast too: a silhouette corner can poke
         # into a block between its four grid corners (smooth silhouettes only by < s^2/8r px).
         if corners_uv.size:
-            bu = np.clip((corners_uv[0] // self.config.coarse_stride).astype(np.intp), 0, wc - 2)
-            bv = np.clip((corners_uv[1] // self.config.coarse_stride).astype(np.intp), 0, hc - 2)
+            W, H = self.config.width, self.config.height
+            bu = self._bj[np.clip(corners_uv[0].astype(np.intp), 0, W - 1)]
+            bv = self._bi[np.clip(corners_uv[1].astype(np.intp), 0, H - 1)]
             for dv in (-1, 0, 1):
                 for du in (-1, 0, 1):
                     uniform[np.clip(bv + dv, 0, hc - 2), np.clip(bu + du, 0, wc - 2)] = False
-        ok = uniform.ravel()[self._block] & ~self._beyond & ~self._rect_mask(rects)
-        ok[corners] = False
-        need = np.flatnonzero(~ok)  # includes the corners: their values are copied back below
-        need = need[~self._is_corner[need]]
+        self._mark_rects(uniform, rects)
+        need = self._tile_pix[~uniform.ravel()].ravel()
+        need = need[need >= 0]  # (a few repeats in padded border tiles are harmless)
         nd, ng, nn = self._cast(data, p, R, need, cutoff)
 
         # Interpolate inverse depth everywhere (separably), then overwrite what was cast.
@@ -313,7 +320,9 @@ class DepthSensor:
         g = np.empty(pix.size, dtype=np.int32)
         nrm = np.empty((pix.size, 3))
         if pix.size:
-            rays = self._corner_rays if pix is self._corner_pix else self._rays[pix]
+            rays = (
+                self._corner_rays if pix is getattr(self, "_corner_pix", None) else self._rays[pix]
+            )
             vec = np.ascontiguousarray(rays @ R.T)
             mujoco.mj_multiRay(
                 self.model, data, p, vec.ravel(), self._geomgroup, 1, self._exclude_body,
@@ -321,13 +330,13 @@ class DepthSensor:
             )  # fmt: skip
         return d, g, nrm
 
-    def _rect_mask(self, rects) -> np.ndarray:
-        """Pixels inside the given [u0, u1) x [v0, v1) boxes, flattened."""
-        cfg = self.config
-        mask = np.zeros((cfg.height, cfg.width), dtype=bool)
+    def _mark_rects(self, uniform: np.ndarray, rects) -> None:
+        """Tiles touching the given [u0, u1) x [v0, v1) pixel boxes are not uniform."""
+        W, H = self.config.width, self.config.height
         for u0, u1, v0, v1 in rects:
-            mask[v0:v1, u0:u1] = True
-        return mask.ravel()
+            i0, i1 = self._bi[max(v0 - 1, 0)], self._bi[min(v1, H - 1)]
+            j0, j1 = self._bj[max(u0 - 1, 0)], self._bj[min(u1, W - 1)]
+            uniform[i0 : i1 + 1, j0 : j1 + 1] = False
 
     def _thin_geoms(self, data, p, R) -> tuple[list[tuple[int, int, int, int]], np.ndarray]:
         """Pixel boxes [u0, u1) x [v0, v1) of visible geoms whose image may be thinner than
