@@ -91,7 +91,7 @@ def quantize(p: NoiseParams, z: np.ndarray, fx: float, width: int, baseline_m: f
     if p.disparity_step_px == 0:
         return z
     fb = fx * p.native_width / width * baseline_m
-    steps = np.rint(np.float32(fb / p.disparity_step_px) / z)
+    steps = np.maximum(np.rint(np.float32(fb / p.disparity_step_px) / z), 1.0)  # >= 1 level
     return np.float32(fb / p.disparity_step_px) / steps
 
 
@@ -167,17 +167,19 @@ def apply_noise(
         z_new, c_new = zf[src], cf[src]
         zf[band], cf[band] = z_new, c_new
 
-    valid = np.flatnonzero(zf > 0)
-    zv = zf[valid]
-    tv = np.arccos(np.minimum(cf[valid], np.float32(1.0)))
-    zv += axial_sigma(p, zv, tv) * rng.standard_normal(zv.size, dtype=np.float32)
-    zv = quantize(p, np.maximum(zv, np.float32(1e-3)), fx, width, baseline_m)
-    keep = (zv >= min_range) & (zv <= max_range)
+    # Axial noise and quantization, dense over the image (cheaper than gathering the valid).
+    valid = zf > 0
+    theta = np.arccos(np.minimum(cf, np.float32(1.0)))
+    zs = np.where(valid, zf, np.float32(1.0))
+    zn = zs + axial_sigma(p, zs, theta) * rng.standard_normal(zf.size, dtype=np.float32)
+    zq = quantize(p, np.maximum(zn, np.float32(1e-3)), fx, width, baseline_m)
+    keep = valid & (zq >= min_range) & (zq <= max_range)
     # Grazing dropouts: uniform draws only where the dropout probability is not zero.
-    risky = np.flatnonzero(tv > math.radians(p.grazing_start_deg))
+    risky = np.flatnonzero(keep & (theta > np.float32(math.radians(p.grazing_start_deg))))
     if risky.size:
-        drop = rng.random(risky.size, dtype=np.float32) < grazing_dropout_probability(p, tv[risky])
+        drop = rng.random(risky.size, dtype=np.float32) < grazing_dropout_probability(
+            p, theta[risky]
+        )
         keep[risky[drop]] = False
-    out = np.zeros(height * width, dtype=np.float32)
-    out[valid[keep]] = zv[keep]
+    out = np.where(keep, zq, np.float32(0.0))
     return out.reshape(height, width)
