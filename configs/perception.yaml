@@ -11,9 +11,9 @@ normals:
   # window_px is for this image width; scaled linearly otherwise
   reference_width: 320
 segmentation:
-  # the segment soup: one segmentation per set; neighbours join when |dz| < t_depth*max(z,
-  # depth_floor)^2 (t_depth in m at 1 m range), their normals are < t_angle_deg apart and
-  # both curvatures < t_curvature (paper: low angle/curvature, high depth thresholds)
+  # the segment soup: one segmentation per set; neighbours join when |dz| < t_depth * max(z,
+  # depth_floor)^2 (t_depth in m at 1 m range), their normals are < t_angle_deg apart and both
+  # curvatures < t_curvature (paper: low angle and curvature, high depth thresholds)
   threshold_sets:
     - t_depth: 0.012
       t_angle_deg: 10.0
@@ -25,18 +25,22 @@ segmentation:
   depth_floor: 0.7
   # per threshold set, the largest first (bounds the fitting time)
   max_segments: 40
+  # a looser set's segment overlapping an earlier one this much (IoU) adds nothing
+  duplicate_iou: 0.8
   # at 320x240: a 2 cm patch at 1 m is ~36 px; smaller is noise
   min_segment_px: 60
   # points per segment handed to RANSAC (uniform sample)
   max_points: 128
-  # surface variation of an edge (a crease inside the normal window gives ~0.1-0.3, noise on a smooth surface < 0.06 at 1 m): planar faces are grown back over such rims
+  # surface variation of an edge (a crease inside the normal window gives ~0.1-0.3, noise on a
+  # smooth surface < 0.06 at 1 m): planar faces are grown back over such rims
   edge_curvature: 0.1
   # m; larger segments (table tops, walls) fit no descriptor
   max_extent: 0.6
 ransac:
   # seeds the generator when detect() is not given one
   seed: 0
-  # hypotheses per segment and model, evaluated as one batch: with >= 50 % inliers the chance that no all-inlier pair is drawn is 0.75^32 = 1e-4
+  # hypotheses per segment and model, evaluated as one batch: with >= 50 % inliers the chance that
+  # no all-inlier pair is drawn is 0.75^32 = 1e-4
   iterations: 32
   # m; deliberately large (paper): hand adaptation absorbs it
   inlier_distance: 0.008
@@ -44,18 +48,26 @@ ransac:
   inlier_angle_deg: 25.0
   # below this the model is not a hypothesis at all
   min_inlier_ratio: 0.4
-  # visibility (segment size / expected image size) at and above which it costs nothing: a segment loses its rim to the curvature test, so even a fully seen primitive is < 1
+  # visibility (segment size / expected image size) at and above which it costs nothing: a segment
+  # loses its rim to the curvature test, so even a fully seen primitive is < 1
   visibility_full: 0.8
-  # a segment much larger than the primitive's expected image is not explained by it: score *= min(1, visibility_max / visibility)
+  # a segment much larger than the primitive's expected image is not explained by it: score *=
+  # min(1, visibility_max / visibility)
   visibility_max: 1.5
-  # Curved models must explain the points clearly better than a plane (and planes better than curved models): ratio of robust costs at which the evidence factor is 0 and 1.
+  # Curved models must explain the points clearly better than a plane (and planes better than
+  # curved models): ratio of robust costs at which the evidence factor is 0 and 1.
   evidence_ratio_none: 0.85
   evidence_ratio_full: 0.5
+  # a segment a plane explains this well (inlier share, RMS residual as a fraction of
+  # inlier_distance: 2.8 mm, ~ the noise at 1 m) is flat: no sphere/cylinder is fitted
+  flat_inlier_ratio: 0.95
+  flat_rms_fraction: 0.35
 sphere:
   enabled: true
   # min: fingertips ~120 deg apart close to ~4 cm apart without meeting -> r >= 0.02 m
   min_radius: 0.02
-  # max: fingers (0.07 + 0.05 m) from bases ~0.04 m off the palm centre reach past the equator of a ball of r ~ 0.10 m
+  # max: fingers (0.07 + 0.05 m) from bases ~0.04 m off the palm centre reach past the equator of
+  # a ball of r ~ 0.10 m
   max_radius: 0.1
 cylinder:
   enabled: true
@@ -67,7 +79,8 @@ cylinder:
   min_height: 0.025
   # max height: the palm (0.076 m) grasps a section; longer than 0.5 m is a wall or a table
   max_height: 0.5
-  # axis closer than this to the line of sight: seen end-on, the side surface is a thin ring that fits cylinders of any axis near the ray (and no side approach exists)
+  # axis closer than this to the line of sight: seen end-on, the side surface is a thin ring that
+  # fits cylinders of any axis near the ray (and no side approach exists)
   min_view_angle_deg: 20.0
 box:
   enabled: true
@@ -98,21 +111,24 @@ refine:
   enabled: true
   # w: environment match vs. distance from the region origin
   weight: 3.0
-  # d(g_position, 0): cost per unit of region coordinate (rad; m for shifts) per rad: 90 deg costs 0.63 < w when the table fills the volume
+  # d(g_position, 0): cost per unit of region coordinate (rad; m for shifts) per rad: 90 deg costs
+  # 0.63 < w when the table fills the volume
   angle_cost: 0.4
   # per m along a cylinder's axis: 4 cm cost as much as 57 deg
   shift_cost: 10.0
   # region bound around the nominal approach
   max_angle_deg: 90.0
-  # closing volume in the hand frame (m): fingers sweep x in [-half_x, half_x], y in [-half_y, half_y] (finger width), z in [-z_behind, z_reach] from the palm finger bases 0.025-0.05 m + 0.07 m inner link
+  # closing volume in the hand frame (m): fingers sweep x in [-half_x, half_x], y in [-half_y,
+  # half_y] (finger width), z in [-z_behind, z_reach] from the palm finger bases 0.025-0.05 m +
+  # 0.07 m inner link
   volume_half_x: 0.1
   # palm 0.076 m wide / 2
   volume_half_y: 0.04
   volume_z_behind: 0.0
   # beyond the primitive's far side: fingertips overshoot
   volume_z_extra: 0.03
-  # coarse grid per angle (30 deg apart over +-90) before the local search
-  grid_steps: 7
+  # coarse grid per angle (45 deg apart over +-90) before the local search
+  grid_steps: 5
   # objective evaluations of the bounded Powell search
   local_evaluations: 8
   # refine only the best sphere/cylinder candidates of a frame

@@ -16,6 +16,7 @@ from shapegrasp_env.perception.config import PerceptionConfig
 from shapegrasp_env.perception.normals import point_image
 from shapegrasp_env.perception.pregrasp import PreGrasp, _horizontal_x
 from shapegrasp_env.perception.primitives import ClusterPrimitive
+from shapegrasp_env.perception.vec import cross
 
 
 def support_plane(points: np.ndarray, rng: np.random.Generator, iterations: int,
@@ -26,7 +27,7 @@ def support_plane(points: np.ndarray, rng: np.random.Generator, iterations: int,
         return None
     idx = rng.integers(0, len(points), size=(iterations, 3))
     a, b, c = points[idx[:, 0]], points[idx[:, 1]], points[idx[:, 2]]
-    n = np.cross(b - a, c - a)
+    n = cross(b - a, c - a)
     norm = np.linalg.norm(n, axis=1)
     ok = norm > 1e-9
     if not ok.any():

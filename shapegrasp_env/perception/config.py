@@ -47,6 +47,8 @@ class SegmentationConfig:
     )
     depth_floor: float = 0.7  # m; below it the depth threshold stays at t_depth * 0.49
     max_segments: int = 40  # per threshold set, the largest first (bounds the fitting time)
+    # a looser set's segment overlapping an earlier one this much (IoU) adds nothing
+    duplicate_iou: float = 0.8
     min_segment_px: int = 60  # at 320x240: a 2 cm patch at 1 m is ~36 px; smaller is noise
     max_points: int = 128  # points per segment handed to RANSAC (uniform sample)
     # surface variation of an edge (a crease inside the normal window gives ~0.1-0.3, noise
@@ -76,6 +78,10 @@ class RansacConfig:
     # than curved models): ratio of robust costs at which the evidence factor is 0 and 1.
     evidence_ratio_none: float = 0.85
     evidence_ratio_full: float = 0.5
+    # a segment a plane explains this well (inlier share, RMS residual as a fraction of
+    # inlier_distance: 2.8 mm, ~ the noise at 1 m) is flat: no sphere/cylinder is fitted
+    flat_inlier_ratio: float = 0.95
+    flat_rms_fraction: float = 0.35
 
 
 @dataclass(frozen=True)
@@ -157,7 +163,7 @@ class RefineConfig:
     volume_half_y: float = 0.04  # palm 0.076 m wide / 2
     volume_z_behind: float = 0.0
     volume_z_extra: float = 0.03  # beyond the primitive's far side: fingertips overshoot
-    grid_steps: int = 7  # coarse grid per angle (30 deg apart over +-90) before the local search
+    grid_steps: int = 5  # coarse grid per angle (45 deg apart over +-90) before the local search
     local_evaluations: int = 8  # objective evaluations of the bounded Powell search
     max_refined: int = 6  # refine only the best sphere/cylinder candidates of a frame
     crop_stride: int = 3  # pixel stride of the point cloud used for the volume tests

@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import binary_dilation
+from scipy.ndimage import maximum_filter
 
 from shapegrasp_env.perception.camera import CameraIntrinsics
 from shapegrasp_env.perception.config import PerceptionConfig
@@ -38,6 +38,7 @@ from shapegrasp_env.perception.primitives import (
     SpherePrimitive,
 )
 from shapegrasp_env.perception.segmentation import Segment
+from shapegrasp_env.perception.vec import cross
 
 
 @dataclass(frozen=True)
@@ -78,14 +79,20 @@ def describe(surface: SurfaceImage, segments: list[Segment], intrinsics: CameraI
 
     rc = config.ransac
     tau, cos_t = rc.inlier_distance, float(np.cos(np.radians(rc.inlier_angle_deg)))
-    sph = cyl = None
-    if config.sphere.enabled:
-        sph = fit_spheres(P, N, rng, rc.iterations, tau, cos_t, config.sphere.min_radius,
-                          config.sphere.max_radius)
-    if config.cylinder.enabled:
-        cyl = fit_cylinders(P, N, rng, rc.iterations, tau, cos_t, config.cylinder.min_radius,
-                            config.cylinder.max_radius)
     pla = fit_planes(P, N, rng, rc.iterations, tau, cos_t)
+    # segments a plane explains within the noise need no curved model (saves ~half the fits)
+    flat = (pla.ok & (pla.inlier_ratio >= rc.flat_inlier_ratio)
+            & (np.sqrt(pla.cost) < rc.flat_rms_fraction * tau))
+    curved_idx = np.flatnonzero(~flat)
+    sph = cyl = None
+    if config.sphere.enabled and len(curved_idx):
+        sph = _scatter(fit_spheres(P[curved_idx], N[curved_idx], rng, rc.iterations, tau, cos_t,
+                                   config.sphere.min_radius, config.sphere.max_radius),
+                       curved_idx, len(kept))
+    if config.cylinder.enabled and len(curved_idx):
+        cyl = _scatter(fit_cylinders(P[curved_idx], N[curved_idx], rng, rc.iterations, tau,
+                                     cos_t, config.cylinder.min_radius,
+                                     config.cylinder.max_radius), curved_idx, len(kept))
 
     big = np.full(len(kept), np.inf)
     plane_cost = np.where(pla.ok, pla.cost, tau * tau)
@@ -132,12 +139,26 @@ def describe(surface: SurfaceImage, segments: list[Segment], intrinsics: CameraI
                 q = quality(cyl, n_px / expected, 1.0, float(curved_evidence(cyl_cost)[i]))
                 out.append(Hypothesis(CylinderPrimitive(center=c.copy(), axis=u.copy(), radius=r,
                                                         height=h), q, seg))
+        planar_base = pla.inlier_ratio[i] * plane_evidence[i]
         if (config.box.enabled or config.disk.enabled) and pla.ok[i] \
-                and pla.inlier_ratio[i] >= rc.min_inlier_ratio and plane_evidence[i] > 0:
+                and pla.inlier_ratio[i] >= rc.min_inlier_ratio \
+                and planar_base >= config.pregrasp.min_score:
             out.extend(_planar(surface, seg, pla.params["point"][i], pla.params["normal"][i],
                                quality(pla, rc.visibility_full, 1.0, float(plane_evidence[i])),
                                config, window_px, f2))
     return out
+
+
+def _scatter(fit: BatchFit, idx: np.ndarray, n: int) -> BatchFit:
+    """A fit of a subset of segments spread back to all ``n`` (missing ones not ok)."""
+    def spread(a: np.ndarray, fill) -> np.ndarray:
+        out = np.full((n,) + a.shape[1:], fill, dtype=a.dtype)
+        out[idx] = a
+        return out
+
+    return BatchFit(params={k: spread(v, 0) for k, v in fit.params.items()},
+                    inliers=spread(fit.inliers, False), inlier_ratio=spread(fit.inlier_ratio, 0.0),
+                    cost=spread(fit.cost, np.inf), ok=spread(fit.ok, False))
 
 
 def _grow(surface: SurfaceImage, seg: Segment, point: np.ndarray, normal: np.ndarray,
@@ -157,9 +178,10 @@ def _grow(surface: SurfaceImage, seg: Segment, point: np.ndarray, normal: np.nda
     c0, c1 = max(cols.min() - grow_px, 0), min(cols.max() + grow_px + 1, w)
     mask = np.zeros((r1 - r0, c1 - c0), dtype=bool)
     mask[rows - r0, cols - c0] = True
-    grown = binary_dilation(mask, structure=np.ones((3, 3), bool), iterations=grow_px)
+    size = 2 * grow_px + 1
+    grown = maximum_filter(mask, size=size)
     smooth = surface.has_normal[r0:r1, c0:c1] & (surface.curvature[r0:r1, c0:c1] < edge_curvature)
-    near_edge = binary_dilation(~smooth, structure=np.ones((3, 3), bool), iterations=grow_px)
+    near_edge = maximum_filter(~smooth, size=size)
     grown &= surface.valid[r0:r1, c0:c1] & (near_edge | mask)
     pts = surface.points[r0:r1, c0:c1][grown].astype(np.float64)
     on_plane = np.abs((pts - point) @ normal) < tau
@@ -173,9 +195,9 @@ def _planar(surface: SurfaceImage, seg: Segment, point: np.ndarray, normal: np.n
     pts = _grow(surface, seg, point, normal, 0.5 * config.ransac.inlier_distance,
                 window_px // 2 + 1, config.segmentation.edge_curvature)
     helper = np.array([1.0, 0, 0]) if abs(normal[0]) < 0.9 else np.array([0, 1.0, 0])
-    e1 = np.cross(normal, helper)
+    e1 = cross(normal, helper)
     e1 /= np.linalg.norm(e1)
-    e2 = np.cross(normal, e1)
+    e2 = cross(normal, e1)
     xy = np.stack([(pts - point) @ e1, (pts - point) @ e2], axis=1)
     hull = convex_hull(xy)
     if hull is None:
@@ -206,7 +228,7 @@ def _planar(surface: SurfaceImage, seg: Segment, point: np.ndarray, normal: np.n
         lo, hi = float(sides.min()), float(sides.max())
         if bc.min_width <= lo <= bc.max_width and hi <= bc.max_length:
             a1 = axes2[0, 0] * e1 + axes2[1, 0] * e2
-            a2 = np.cross(normal, a1)
+            a2 = cross(normal, a1)
             rot = np.stack([a1, a2, normal], axis=1)
             prim = BoxPrimitive(center=lift(center2), rotation=rot,
                                 size=np.array([sides[0], sides[1], 0.0]))

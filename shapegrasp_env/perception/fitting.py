@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shapegrasp_env.perception.vec import cross
+
 _EPS = 1e-12
 _GN_STEPS = 3
 
@@ -141,7 +143,7 @@ def fit_cylinders(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iterat
     ij = rng.integers(0, M, size=(S, iterations, 2))
     p1, p2 = P[rows, ij[..., 0]], P[rows, ij[..., 1]]
     n1, n2 = N[rows, ij[..., 0]], N[rows, ij[..., 1]]
-    u, sin_a = _normalize(np.cross(n1, n2))
+    u, sin_a = _normalize(cross(n1, n2))
     # the normal lines, projected onto the plane orthogonal to the axis, meet on the axis
     m1, _ = _normalize(n1 - _dot(n1, u)[..., None] * u)
     m2, _ = _normalize(n2 - _dot(n2, u)[..., None] * u)
@@ -172,8 +174,8 @@ def fit_cylinders(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iterat
     u_fin = np.where(enough[:, None], u_ref, u_b)
     # circle fit (Kasa) in the plane orthogonal to the axis
     helper = np.where(np.abs(u_fin[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
-    e1, _ = _normalize(np.cross(u_fin, helper))
-    e2 = np.cross(u_fin, e1)
+    e1, _ = _normalize(cross(u_fin, helper))
+    e2 = cross(u_fin, e1)
     v = P - c_b[:, None]
     x, y = _dot(v, e1[:, None]), _dot(v, e2[:, None])
     A = np.stack([2 * x, 2 * y, np.ones_like(x)], axis=2)

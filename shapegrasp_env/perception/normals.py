@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from shapegrasp_env.perception.camera import CameraIntrinsics
+from shapegrasp_env.perception.vec import cross
 
 
 @dataclass(frozen=True)
@@ -87,9 +88,9 @@ def symmetric_eig_min(a00, a01, a02, a11, a12, a22):
     r0 = np.stack([a00 - lam_min, a01, a02], axis=-1)
     r1 = np.stack([a01, a11 - lam_min, a12], axis=-1)
     r2 = np.stack([a02, a12, a22 - lam_min], axis=-1)
-    c01 = np.cross(r0, r1)
-    c02 = np.cross(r0, r2)
-    c12 = np.cross(r1, r2)
+    c01 = cross(r0, r1)
+    c02 = cross(r0, r2)
+    c12 = cross(r1, r2)
     n01 = np.einsum("...i,...i->...", c01, c01)
     n02 = np.einsum("...i,...i->...", c02, c02)
     n12 = np.einsum("...i,...i->...", c12, c12)
@@ -133,7 +134,7 @@ def estimate_surface(points: np.ndarray, valid: np.ndarray, window_px: int,
     for i in range(3):
         tu[:, k:-k, i] = m[i][:, 2 * k:] - m[i][:, :-2 * k]
         tv[k:-k, :, i] = m[i][2 * k:, :] - m[i][:-2 * k, :]
-    normal = np.cross(tu, tv)
+    normal = cross(tu, tv)
     norm = np.sqrt(np.einsum("...i,...i->...", normal, normal))
     normal /= np.where(norm > 0, norm, 1.0)[..., None]
     # face the camera (origin): n . p < 0

@@ -97,14 +97,16 @@ class PerceptionPipeline:
         lap("normals")
         segments = segment_soup(surface, cfg.segmentation.threshold_sets,
                                 scaled_area_px(cfg.segmentation.min_segment_px, w, ref),
-                                cfg.segmentation.depth_floor, cfg.segmentation.max_segments)
+                                cfg.segmentation.depth_floor, cfg.segmentation.max_segments,
+                                cfg.segmentation.duplicate_iou)
         lap("segmentation")
         hyps = describe(surface, segments, intrinsics, cfg, rng, window)
         lap("fitting")
         up = T[:3, :3].T @ np.array([0.0, 0.0, 1.0])  # world up in the camera frame
         candidates: list[PreGrasp] = []
         for h in hyps:
-            candidates.extend(pregrasps_for(h.primitive, h.quality, up, cfg))
+            if h.quality.score >= cfg.pregrasp.min_score:
+                candidates.extend(pregrasps_for(h.primitive, h.quality, up, cfg))
         candidates = [p for p in candidates if p.score >= cfg.pregrasp.min_score]
         candidates.sort(key=lambda p: -p.score)
         candidates = _suppress_duplicates(candidates)

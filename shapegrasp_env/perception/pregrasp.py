@@ -37,6 +37,7 @@ from shapegrasp_env.perception.primitives import (
     Primitive,
     SpherePrimitive,
 )
+from shapegrasp_env.perception.vec import cross
 
 STRATEGIES = ("sphere", "cylinder", "box", "disk", "centroid")
 PRESHAPES = {"sphere": "spherical", "cylinder": "cylindrical", "box": "cylindrical",
@@ -179,20 +180,20 @@ def _frame(z: np.ndarray, y_hint: np.ndarray) -> np.ndarray:
     z = z / np.linalg.norm(z)
     y = y_hint - (y_hint @ z) * z
     if np.linalg.norm(y) < 1e-6:
-        y = np.cross(z, [1.0, 0, 0]) if abs(z[0]) < 0.9 else np.cross(z, [0, 1.0, 0])
+        y = cross(z, [1.0, 0, 0]) if abs(z[0]) < 0.9 else cross(z, [0, 1.0, 0])
     y = y / np.linalg.norm(y)
-    x = np.cross(y, z)
+    x = cross(y, z)
     return np.stack([x, y, z], axis=1)
 
 
 def _horizontal_x(z: np.ndarray, up: np.ndarray) -> np.ndarray:
     """Rotation with approach ``z`` and hand x horizontal (the palm's short side, y, then
     lies as vertical as it can: less of the hand sweeps into a support surface)."""
-    x = np.cross(z, up)
+    x = cross(z, up)
     if np.linalg.norm(x) < 1e-6:
-        x = np.cross(z, [1.0, 0, 0]) if abs(z[0]) < 0.9 else np.cross(z, [0, 1.0, 0])
+        x = cross(z, [1.0, 0, 0]) if abs(z[0]) < 0.9 else cross(z, [0, 1.0, 0])
     x /= np.linalg.norm(x)
-    return _frame(z, np.cross(z, x))
+    return _frame(z, cross(z, x))
 
 
 def pregrasps_for(primitive: Primitive, quality: FitQuality, up: np.ndarray,

@@ -41,8 +41,34 @@ def _erode(mask: np.ndarray) -> np.ndarray:
     return out
 
 
+@dataclass(frozen=True)
+class PairTerms:
+    """What the predicate compares for every right and down neighbour pair (shared by all
+    threshold sets)."""
+
+    dz_right: np.ndarray  # |z_o - z_p|
+    dz_down: np.ndarray
+    cos_right: np.ndarray  # <n_o, n_p>
+    cos_down: np.ndarray
+    z_scale: np.ndarray  # max(z, depth_floor)^2 per pixel
+
+
+def pair_terms(surface: SurfaceImage, depth_floor: float) -> PairTerms:
+    """The neighbour-pair depth differences and normal cosines of one frame."""
+    z = surface.points[..., 2]
+    n = surface.normals
+
+    def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
+
+    zf = np.maximum(z, np.float32(depth_floor))
+    return PairTerms(dz_right=np.abs(z[:, :-1] - z[:, 1:]), dz_down=np.abs(z[:-1, :] - z[1:, :]),
+                     cos_right=dot(n[:, :-1], n[:, 1:]), cos_down=dot(n[:-1, :], n[1:, :]),
+                     z_scale=zf * zf)
+
+
 def segment_image(surface: SurfaceImage, thresholds: ThresholdSet,
-                  depth_floor: float = 0.7) -> np.ndarray:
+                  depth_floor: float = 0.7, terms: PairTerms | None = None) -> np.ndarray:
     """(H, W) int labels of one segmentation; -1 for pixels in no segment.
 
     The depth threshold grows with z^2 (see ``ThresholdSet``). The pixel-pair graph is
@@ -51,18 +77,14 @@ def segment_image(surface: SurfaceImage, thresholds: ThresholdSet,
     of that grid (``scipy.ndimage.label``) are the flood fill.
     """
     h, w = surface.valid.shape
-    z = surface.points[..., 2]
-    n = surface.normals
+    terms = terms if terms is not None else pair_terms(surface, depth_floor)
     node = _erode(surface.has_normal & (surface.curvature < thresholds.t_curvature))
     cos_t = np.float32(np.cos(np.radians(thresholds.t_angle_deg)))
-    zf = np.maximum(z, np.float32(depth_floor))
-    t_z = np.float32(thresholds.t_depth) * zf * zf
-    right = (node[:, :-1] & node[:, 1:]
-             & (np.abs(z[:, :-1] - z[:, 1:]) < t_z[:, :-1])
-             & (np.einsum("ijk,ijk->ij", n[:, :-1], n[:, 1:]) > cos_t))
-    down = (node[:-1, :] & node[1:, :]
-            & (np.abs(z[:-1, :] - z[1:, :]) < t_z[:-1, :])
-            & (np.einsum("ijk,ijk->ij", n[:-1, :], n[1:, :]) > cos_t))
+    t_z = np.float32(thresholds.t_depth) * terms.z_scale
+    right = (node[:, :-1] & node[:, 1:] & (terms.dz_right < t_z[:, :-1])
+             & (terms.cos_right > cos_t))
+    down = (node[:-1, :] & node[1:, :] & (terms.dz_down < t_z[:-1, :])
+            & (terms.cos_down > cos_t))
     grid = np.zeros((2 * h - 1, 2 * w - 1), dtype=bool)
     grid[::2, ::2] = node
     grid[::2, 1::2] = right
@@ -73,18 +95,21 @@ def segment_image(surface: SurfaceImage, thresholds: ThresholdSet,
 
 def segment_soup(surface: SurfaceImage, threshold_sets: tuple[ThresholdSet, ...],
                  min_segment_px: int, depth_floor: float = 0.7,
-                 max_segments: int = 40) -> list[Segment]:
+                 max_segments: int = 40, duplicate_iou: float = 0.8) -> list[Segment]:
     """Segments of all threshold sets with at least ``min_segment_px`` pixels (at most
-    ``max_segments`` per set, the largest)."""
+    ``max_segments`` per set, the largest). A segment overlapping one of an earlier set with
+    intersection-over-union >= ``duplicate_iou`` is the same region again and is skipped."""
     segments: list[Segment] = []
-    seen: set[tuple[int, int, int, int]] = set()
+    previous: list[tuple[np.ndarray, np.ndarray]] = []  # (labels, counts) of earlier sets
+    terms = pair_terms(surface, depth_floor)
     for k, thresholds in enumerate(threshold_sets):
-        labels = segment_image(surface, thresholds, depth_floor).ravel()
+        labels = segment_image(surface, thresholds, depth_floor, terms).ravel()
         counts = np.bincount(labels + 1)[1:]
         keep = np.flatnonzero(counts >= min_segment_px)
         if len(keep) > max_segments:
             keep = np.sort(keep[np.argsort(-counts[keep], kind="stable")[:max_segments]])
         if len(keep) == 0:
+            previous.append((labels, counts))
             continue
         inside = np.flatnonzero(np.isin(labels, keep))
         lab = labels[inside]
@@ -95,9 +120,20 @@ def segment_soup(surface: SurfaceImage, threshold_sets: tuple[ThresholdSet, ...]
         ends = np.r_[starts[1:], len(lab_sorted)]
         for s, e in zip(starts, ends, strict=True):
             pixels = pix_sorted[s:e]
-            key = (len(pixels), int(pixels[0]), int(pixels[-1]), int(pixels[len(pixels) // 2]))
-            if key in seen:  # the same region again from a looser threshold set
+            if any(_best_iou(pixels, pl, pc) >= duplicate_iou for pl, pc in previous):
                 continue
-            seen.add(key)
             segments.append(Segment(pixels=pixels, threshold_set=k, segment_id=len(segments)))
+        previous.append((labels, counts))
     return segments
+
+
+def _best_iou(pixels: np.ndarray, labels: np.ndarray, counts: np.ndarray) -> float:
+    """Largest intersection-over-union of a pixel set with the regions of a label image."""
+    other = labels[pixels]
+    other = other[other >= 0]
+    if len(other) == 0:
+        return 0.0
+    inter = np.bincount(other)
+    best = int(np.argmax(inter))
+    i = int(inter[best])
+    return i / (len(pixels) + int(counts[best]) - i)
