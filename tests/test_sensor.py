@@ -249,3 +249,14 @@ def test_any_size_and_intrinsics_from_the_fov() -> None:
         data, np.random.default_rng(0), down_pose(1.0)
     )
     assert frame.depth.shape == (120, 160)
+
+
+def test_yaml_preset_holds_the_defaults() -> None:
+    from pathlib import Path
+
+    from shapegrasp_env.config import ConfigError, from_mapping, from_yaml
+
+    preset = Path(__file__).resolve().parent.parent / "configs" / "sensor.yaml"
+    assert from_yaml(SensorConfig, preset) == SensorConfig()
+    with pytest.raises(ConfigError, match="noise_params.sigma_bse_m"):
+        from_mapping(SensorConfig, {"noise_params": {"sigma_bse_m": 0.001}})
