@@ -193,3 +193,19 @@ def test_bad_inputs_are_rejected():
         TrialConfig(lift_height=0.0)
     assert set(REASONS) == {"unreachable", "collision", "no_contact", "slipped", "dropped",
                             "sim_error"}
+
+
+def test_hand_blocked_before_the_pregrasp_fails_with_collision():
+    """A heavy box stands where the palm should arrive: the hand runs into it before closing."""
+    z = TABLE_TOP_Z + 0.08
+    wall = ObjectSpec("wall", (GeomSpec("box", (0.04, 0.12, 0.08)),), mass=5.0)
+    scene = build_scene("table", [PlacedObject(wall, (X, Y, z))])
+    # pre-grasp 3 cm inside the box's near face (x - 0.04)
+    pose = hand_pose((X - 0.01, Y, z), approach=(1, 0, 0), y_axis=(0, 0, 1))
+    out = run_grasp_trial(scene, pose, "cylindrical")
+    assert out.reason == "collision", out.details
+    # blocked on the way (joint-space move) or short of the pre-grasp while touching
+    assert out.details.get("blocked_at") == "via" or (
+        out.details["approach_pos_error"] > 0.025 and out.details["touching"])
+    assert "finger_states" not in out.details  # it never closed
+    assert np.linalg.norm(scene.object_pos("wall")[:2] - (X, Y)) > 0.005  # it was hit
