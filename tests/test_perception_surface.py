@@ -94,3 +94,13 @@ def test_missing_readings_get_no_normal():
     assert not surf.has_normal[100:140, 100:140].any()
     assert not surf.has_normal[10:20, 10:20].any()
     assert np.all(np.isfinite(surf.normals)) and surf.has_normal.mean() > 0.8
+
+
+@pytest.mark.parametrize("window", [3, 7, 9, 15])
+def test_box_mean_equals_uniform_filter(window):
+    from scipy.ndimage import uniform_filter
+
+    from shapegrasp_env.perception.normals import box_mean
+    a = np.random.default_rng(window).random((2, 30, 41)).astype(np.float32)
+    ref = np.stack([uniform_filter(x, window, mode="constant") for x in a])
+    assert np.allclose(box_mean(a, window), ref, atol=1e-6)

@@ -44,22 +44,46 @@ def point_image(depth: np.ndarray, intrinsics: CameraIntrinsics, min_depth: floa
     return points, valid
 
 
+def _window_sums(a: np.ndarray, n: int, axis: int, length: int) -> np.ndarray:
+    """Sums of ``n`` consecutive entries along ``axis`` (1 or 2) at ``length`` offsets.
+
+    Doubling: sums of 1, 2, 4, ... entries each from the previous by one shifted add, then
+    the binary digits of ``n`` combined: log2(n) + popcount(n) adds instead of n - 1.
+    """
+    def part(x: np.ndarray, start: int, size: int) -> np.ndarray:
+        return x[:, start:start + size, :] if axis == 1 else x[:, :, start:start + size]
+
+    blocks = [a]
+    width = 1
+    while width * 2 <= n:
+        b = blocks[-1]
+        size = b.shape[axis] - width
+        blocks.append(part(b, 0, size) + part(b, width, size))
+        width *= 2
+    out = None
+    offset = 0
+    for level in range(len(blocks) - 1, -1, -1):
+        if n & (1 << level):
+            piece = part(blocks[level], offset, length)
+            if out is None:
+                out = piece.copy()
+            else:
+                out += piece
+            offset += 1 << level
+    return out
+
+
 def box_mean(channels: np.ndarray, window_px: int) -> np.ndarray:
     """Mean over a ``window_px`` square of every (C, H, W) channel, zeros outside the image.
 
-    Separable running sums by shifted adds: for the small windows used here this is faster
-    than ``scipy.ndimage.uniform_filter``, whose pass along the row axis is strided.
+    Separable window sums by doubling (see ``_window_sums``): for the windows used here
+    faster than ``scipy.ndimage.uniform_filter``, whose pass along the rows is strided.
     """
     c, h, w = channels.shape
     k = window_px // 2
     padded = np.zeros((c, h + 2 * k, w + 2 * k), dtype=channels.dtype)
     padded[:, k:k + h, k:k + w] = channels
-    rows = padded[:, 0:h, :].copy()
-    for i in range(1, 2 * k + 1):
-        rows += padded[:, i:i + h, :]
-    out = rows[:, :, 0:w].copy()
-    for j in range(1, 2 * k + 1):
-        out += rows[:, :, j:j + w]
+    out = _window_sums(_window_sums(padded, window_px, 1, h), window_px, 2, w)
     out *= np.float32(1.0 / (window_px * window_px))
     return out
 
