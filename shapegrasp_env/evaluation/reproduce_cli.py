@@ -1,0 +1,52 @@
+"""``reproduce_paper.py``: the paper's experiments A (tripod), B (table + ablation), C (clutter)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from policies.scripted import DEFAULT_THRESHOLD
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        description="Run the paper's experiments in simulation: A tripod (21 objects x 5 "
+        "orientations x 5 strategies), B table (23 objects x 5 viewpoints x 4 strategies, and "
+        "the same without the environment refinement), C clutter (5 objects). Each writes "
+        "OUT/<experiment>/report.md and figures/; runs resume where they stopped."
+    )
+    p.add_argument("--out", required=True)
+    p.add_argument("--experiments", default="A,B,C", help="comma-separated subset of A,B,C")
+    p.add_argument("--quick", action="store_true",
+                   help="smoke version: 3-4 objects, 1 orientation / 2 viewpoints, 1 scene")
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--fast", action="store_true", help="fast observation (0.6 s at 5 Hz)")
+    p.add_argument("--hold-s", type=float, help="hold time, s (default: the paper's 10 s)")
+    p.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD)
+    p.add_argument("--clutter-episodes", type=int, default=10,
+                   help="seeded clutter scenes in C (default 10)")
+    p.add_argument("--no-progress", action="store_true")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from shapegrasp_env.evaluation.reproduce import ReproduceOptions, reproduce
+
+    opts = ReproduceOptions(
+        out=Path(args.out),
+        experiments=tuple(e.strip().upper() for e in args.experiments.split(",") if e.strip()),
+        quick=args.quick, workers=args.workers, seed=args.seed, fast=args.fast,
+        hold_s=args.hold_s, threshold=args.threshold, clutter_episodes=args.clutter_episodes,
+        progress=not args.no_progress,
+    )
+    try:
+        done = reproduce(opts)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {', '.join(sorted(done))} under {opts.out}")
+    return 0
