@@ -205,7 +205,7 @@ def test_hand_blocked_before_the_pregrasp_fails_with_collision():
     out = run_grasp_trial(scene, pose, "cylindrical")
     assert out.reason == "collision", out.details
     # blocked on the way (joint-space move) or short of the pre-grasp while touching
-    assert out.details.get("blocked_at") == "via" or (
+    assert out.details.get("blocked_at") == "transit" or (
         out.details["approach_pos_error"] > 0.025 and out.details["touching"])
     assert "finger_states" not in out.details  # it never closed
     assert np.linalg.norm(scene.object_pos("wall")[:2] - (X, Y)) > 0.005  # it was hit

@@ -50,8 +50,10 @@ class TrialConfig:
     settle_s: float = 0.2
     via_offsets: tuple[tuple[float, float], ...] = ((0.10, 0.0), (0.0, 0.10), (0.05, 0.05))
     """(back along the approach, up) offsets of the via pose from the intermediate pose, tried
-    in order; the joint-space move ends there and a straight line leads to the intermediate."""
-    via_s: float = 0.5
+    in order; a straight line leads from there to the intermediate pose."""
+    via_s: float = 0.6
+    transit_speed: float = 0.5
+    """m/s (average) of the straight line from the turned hand to the via pose."""
     grasp_settle_s: float = 0.1
     """Time the stalled hand keeps squeezing before the lift starts."""
     lift_s: float = 1.5
@@ -170,10 +172,23 @@ def _trial(scene, T_pg: np.ndarray, preshape: str, config: TrialConfig, obj: str
         T_via[:3, 3] += -back * approach + np.array([0.0, 0.0, up])
         q_via = solve_ik(scene, T_via, q_ref=q_int)
         if q_via is not None:
+            details["via_offset"] = (back, up)
             break
-    if not arm_mod.move_arm_to(scene, q_int if q_via is None else q_via, arm=arm, hand=hand):
-        details["blocked_at"] = "via"
+    # turn the hand to the grasp orientation where it is (high above the workspace), then go
+    # to the via pose on a straight line: the joint-space swing happens away from the objects
+    q_orient = None
+    if q_via is not None:
+        T_orient = T_via.copy()
+        T_orient[:3, 3] = d.site_xpos[scene.palm_site]
+        T_orient[2, 3] = max(T_orient[2, 3], T_via[2, 3])
+        q_orient = solve_ik(scene, T_orient, q_ref=q_via)
+    q_first = q_orient if q_orient is not None else (q_via if q_via is not None else q_int)
+    if not arm_mod.move_arm_to(scene, q_first, arm=arm, hand=hand):
+        details["blocked_at"] = "transit"
         raise _Abort("collision")
+    if q_orient is not None:
+        dist = float(np.linalg.norm(T_via[:3, 3] - d.site_xpos[scene.palm_site]))
+        _line(scene, arm, hand, T_via, max(config.via_s, dist / config.transit_speed), 1.0)
     if q_via is not None:
         _line(scene, arm, hand, T_int, config.via_s, 1.0)
         run_control(scene, arm, config.settle_s, lambda: hand.update(arm.dt))
