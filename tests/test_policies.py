@@ -1,0 +1,152 @@
+"""Policies: valid actions under the mask on real observations, and each policy's choice rule."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from policies import POLICY_NAMES, make_policy
+from policies.base import SlotLayout
+from policies.scripted import (
+    DEFAULT_THRESHOLD,
+    RandomValidPolicy,
+    descriptor_policy,
+    strategy_policy,
+)
+from shapegrasp_env.envs.candidates import CANDIDATE_FEATURES, STRATEGIES
+
+QUICK = {"fast": True, "hold_s": 1.0}
+OBJECTS = ("tennis_ball", "soda_can", "tea_box", "plate", "mug")
+SCRIPTED = [n for n in POLICY_NAMES if n != "learned"]
+LAYOUT = SlotLayout(slots_per_strategy=3, features=CANDIDATE_FEATURES)
+SCORE = CANDIDATE_FEATURES.index("score")
+
+
+@pytest.fixture(scope="module")
+def env():
+    env = gym.make("ShapeGrasp-Table-v0", **QUICK, objects=OBJECTS)
+    yield env
+    env.close()
+
+
+@pytest.fixture(scope="module")
+def observations(env):
+    """Real observations (first views of seeded episodes), with their masks."""
+    out = []
+    for seed in range(6):
+        obs, _ = env.reset(seed=seed)
+        out.append((obs, env.unwrapped.action_masks()))
+    return out
+
+
+def table(scores: dict[int, float]) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """A synthetic observation with the given slot -> score filled."""
+    cand = np.zeros((LAYOUT.n_slots, len(CANDIDATE_FEATURES)), np.float32)
+    mask = np.zeros(LAYOUT.n_slots + 1, np.int8)
+    mask[-1] = 1
+    for slot, score in scores.items():
+        cand[slot, 0], cand[slot, SCORE] = 1.0, score
+        mask[slot] = 1
+    return {"candidates": cand, "action_mask": mask}, mask.astype(bool)
+
+
+@pytest.mark.parametrize("name", SCRIPTED)
+def test_scripted_policies_choose_only_valid_actions_on_real_observations(
+    env, observations, name
+) -> None:
+    policy = make_policy(name, env, rng=np.random.default_rng(0))
+    filled = 0
+    for obs, mask in observations:
+        filled += int(mask[:-1].sum())
+        for trial_mask in (mask, _drop_best_slots(mask)):
+            action, state = policy.predict(obs, action_masks=trial_mask)
+            assert state is None and np.asarray(action).shape == ()
+            assert trial_mask[int(action)], f"{name} chose masked action {action}"
+        batch = {k: np.stack([v, v]) for k, v in obs.items()}
+        actions, _ = policy.predict(batch, action_masks=np.stack([mask, mask]))
+        assert actions.shape == (2,) and all(mask[a] for a in actions)
+    assert filled > 0, "the real observations had no candidate at all"
+
+
+def _drop_best_slots(mask: np.ndarray) -> np.ndarray:
+    """The mask with every strategy's best slot switched off, as a caller could pass it."""
+    out = mask.copy()
+    out[[i * LAYOUT.slots_per_strategy for i in range(len(STRATEGIES))]] = False
+    return out
+
+
+def test_descriptor_takes_the_best_descriptor_score_above_the_threshold() -> None:
+    policy = descriptor_policy(LAYOUT, threshold=0.5)
+    obs, mask = table({0: 0.6, 3: 0.9, 6: 0.7, 12: 1.0})  # 12: centroid, not a descriptor
+    assert int(policy.predict(obs)[0]) == 3
+    mask[3] = False  # the best cylinder is masked out by the caller: next best is the box
+    assert int(policy.predict(obs, action_masks=mask)[0]) == 6
+    obs, _ = table({0: 0.4, 9: 0.49, 12: 1.0})
+    assert int(policy.predict(obs)[0]) == LAYOUT.next_viewpoint  # nothing passes 0.5
+    obs, _ = table({})
+    assert int(policy.predict(obs)[0]) == LAYOUT.next_viewpoint
+
+
+def test_single_strategy_and_centroid_policies_stay_in_their_slots() -> None:
+    obs, _ = table({0: 0.95, 4: 0.8, 5: 0.85, 9: 0.3, 12: 1.0})
+    assert int(strategy_policy(LAYOUT, "sphere").predict(obs)[0]) == 0
+    assert int(strategy_policy(LAYOUT, "cylinder").predict(obs)[0]) == 5
+    assert int(strategy_policy(LAYOUT, "box").predict(obs)[0]) == LAYOUT.next_viewpoint
+    assert int(strategy_policy(LAYOUT, "disk").predict(obs)[0]) == LAYOUT.next_viewpoint
+    assert int(strategy_policy(LAYOUT, "disk", threshold=0.2).predict(obs)[0]) == 9
+    assert int(strategy_policy(LAYOUT, "centroid").predict(obs)[0]) == 12
+
+
+def test_random_policy_is_uniform_over_filled_slots() -> None:
+    policy = RandomValidPolicy(LAYOUT, np.random.default_rng(1))
+    obs, mask = table({0: 0.9, 4: 0.1, 7: 0.5, 12: 1.0})
+    draws = np.array([int(policy.predict(obs)[0]) for _ in range(4000)])
+    assert set(draws) == {0, 4, 7, 12}
+    freq = np.bincount(draws, minlength=LAYOUT.n_slots + 1)[[0, 4, 7, 12]] / draws.size
+    assert np.all(np.abs(freq - 0.25) < 0.03)  # 4 sigma of a binomial(4000, 1/4) share
+    empty, _ = table({})
+    assert int(policy.predict(empty)[0]) == LAYOUT.next_viewpoint
+    policy.reset_episode(7)
+    a = [int(policy.predict(obs)[0]) for _ in range(20)]
+    policy.reset_episode(7)
+    assert a == [int(policy.predict(obs)[0]) for _ in range(20)]
+
+
+def test_bad_names_thresholds_and_shapes_are_rejected(env) -> None:
+    with pytest.raises(ValueError, match="unknown policy"):
+        make_policy("grasp_everything", env)
+    with pytest.raises(ValueError, match="needs a model"):
+        make_policy("learned", env)
+    with pytest.raises(ValueError, match="threshold"):
+        make_policy("descriptor", env, threshold=1.5)
+    with pytest.raises(ValueError, match="candidate rows"):
+        descriptor_policy(SlotLayout(2, CANDIDATE_FEATURES)).predict(table({})[0])
+    assert DEFAULT_THRESHOLD == make_policy("descriptor", env).threshold
+
+
+def _untrained_model(env, path):
+    sb3_contrib = pytest.importorskip("sb3_contrib")
+    from policies.learned import CandidateObservation
+
+    model = sb3_contrib.MaskablePPO("MultiInputPolicy", CandidateObservation(env), n_steps=16,
+                                    batch_size=16, seed=0, device="cpu")
+    model.save(str(path))
+    return path
+
+
+def test_learned_policy_acts_validly_and_rejects_a_model_of_other_spaces(
+    env, observations, tmp_path
+) -> None:
+    path = _untrained_model(env, tmp_path / "model.zip")
+    policy = make_policy("learned", env, model_path=path)
+    for obs, mask in observations:
+        for trial_mask in (mask, _drop_best_slots(mask)):
+            action, _ = policy.predict(obs, action_masks=trial_mask)
+            assert trial_mask[int(action)]
+    other = gym.make("ShapeGrasp-Table-v0", **QUICK, objects=OBJECTS, slots_per_strategy=2)
+    with pytest.raises(ValueError, match="does not fit this env"):
+        make_policy("learned", other, model_path=path)
+    other.close()
+    with pytest.raises(FileNotFoundError):
+        make_policy("learned", env, model_path=tmp_path / "missing.zip")
