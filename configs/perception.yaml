@@ -132,7 +132,7 @@ refine:
   # objective evaluations of the bounded Powell search
   local_evaluations: 8
   # refine only the best sphere/cylinder candidates of a frame
-  max_refined: 6
+  max_refined: 4
   # pixel stride of the point cloud used for the volume tests
   crop_stride: 3
 accessibility:

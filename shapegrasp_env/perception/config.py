@@ -165,7 +165,7 @@ class RefineConfig:
     volume_z_extra: float = 0.03  # beyond the primitive's far side: fingertips overshoot
     grid_steps: int = 5  # coarse grid per angle (45 deg apart over +-90) before the local search
     local_evaluations: int = 8  # objective evaluations of the bounded Powell search
-    max_refined: int = 6  # refine only the best sphere/cylinder candidates of a frame
+    max_refined: int = 4  # refine only the best sphere/cylinder candidates of a frame
     crop_stride: int = 3  # pixel stride of the point cloud used for the volume tests
 
 

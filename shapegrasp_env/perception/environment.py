@@ -71,7 +71,8 @@ def _own_surface(primitive, pts: np.ndarray, tol: float) -> np.ndarray:
 def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.ndarray,
                     config: PerceptionConfig) -> PreGrasp:
     """Move ``pg`` (sphere or cylinder, camera frame) within its region to match the
-    environment; returns ``pg`` updated in place (pose, coordinates, g_points, e_surface)."""
+    environment; returns ``pg`` updated in place (pose, coordinates, g_points, e_surface).
+    ``segment_pixels``: the sorted flat pixel indices of its segment."""
     rc = config.refine
     prim = pg.primitive
     region = pg.region
@@ -81,12 +82,14 @@ def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.nd
     radius = np.sqrt(rc.volume_half_x**2 + rc.volume_half_y**2 + reach**2)
     if isinstance(prim, CylinderPrimitive):
         radius += prim.height / 2
-    d = np.linalg.norm(cloud.points - region.origin, axis=1)
-    near = d < radius
+    v = cloud.points - region.origin
+    near = (v[:, 0] ** 2 + v[:, 1] ** 2 + v[:, 2] ** 2) < radius * radius
     if not near.any():
         return pg
     pts, nrm = cloud.points[near], cloud.normals[near]
-    env = ~np.isin(cloud.pixels[near], segment_pixels, assume_unique=False)
+    pix = cloud.pixels[near]
+    at = np.minimum(np.searchsorted(segment_pixels, pix), len(segment_pixels) - 1)
+    env = segment_pixels[at] != pix  # not in the (sorted) segment
     env &= ~_own_surface(prim, pts, config.ransac.inlier_distance)
     env &= cloud.has_normal[near]
     pts, nrm = pts[env], nrm[env]

@@ -137,47 +137,52 @@ def estimate_surface(points: np.ndarray, valid: np.ndarray, window_px: int,
     otherwise). ``symmetric_eig_min`` gives the exact eigen solution when needed.
     """
     h, w = valid.shape
+    k = window_px // 2
     # centre coordinates on a coarse mean: keeps E[xx] - E[x]^2 well conditioned in float32
     sub = points[::8, ::8][valid[::8, ::8]]
     ref = sub.mean(axis=0) if len(sub) else np.zeros(3, np.float32)
-    # channels: weight, x, y, z, xx, xy, xz, yy, yz, zz (box-filtered in two 1D passes)
+    # channels: weight, x, y, z, xx, xy, xz, yy, yz, zz
     ch = np.empty((10, h, w), dtype=np.float32)
     ch[0] = valid
     for i in range(3):
         ch[1 + i] = (points[..., i] - ref[i]) * ch[0]
-    for k, (i, j) in enumerate(((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))):
-        np.multiply(ch[1 + i], ch[1 + j], out=ch[4 + k])
+    pairs = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+    for c, (i, j) in enumerate(pairs):
+        np.multiply(ch[1 + i], ch[1 + j], out=ch[4 + c])
     ch = box_mean(ch, window_px)
-    sw = ch[0]
-    enough = valid & (sw >= min_valid_fraction)
-    inv = 1.0 / np.where(sw > 0, sw, np.float32(1.0))
-    m = [ch[1 + i] * inv for i in range(3)]
-    k = window_px // 2
-    tu = np.zeros(points.shape, np.float32)
-    tv = np.zeros(points.shape, np.float32)
-    for i in range(3):
-        tu[:, k:-k, i] = m[i][:, 2 * k:] - m[i][:, :-2 * k]
-        tv[k:-k, :, i] = m[i][2 * k:, :] - m[i][:-2 * k, :]
-    normal = cross(tu, tv)
-    norm = np.sqrt(np.einsum("...i,...i->...", normal, normal))
-    normal /= np.where(norm > 0, norm, 1.0)[..., None]
-    # face the camera (origin): n . p < 0
-    facing = np.einsum("...i,...i->...", normal, points)
-    normal *= np.where(facing > 0, np.float32(-1.0), np.float32(1.0))[..., None]
-    nx, ny, nz = normal[..., 0], normal[..., 1], normal[..., 2]
+    # everything below on the interior, where a full window and both tangents exist
+    inner = (slice(k, h - k), slice(k, w - k))
+    sw = ch[0][inner]
+    inv = np.float32(1.0) / np.where(sw > 0, sw, np.float32(1.0))
+    m = [ch[1 + i] * np.float32(1.0) / np.where(ch[0] > 0, ch[0], np.float32(1.0))
+         for i in range(3)]
+    tu = [mi[k:h - k, 2 * k:] - mi[k:h - k, :w - 2 * k] for mi in m]
+    tv = [mi[2 * k:, k:w - k] - mi[:h - 2 * k, k:w - k] for mi in m]
+    nx = tu[1] * tv[2] - tu[2] * tv[1]
+    ny = tu[2] * tv[0] - tu[0] * tv[2]
+    nz = tu[0] * tv[1] - tu[1] * tv[0]
+    norm = np.sqrt(nx * nx + ny * ny + nz * nz)
+    p_in = points[inner]
+    # unit length, facing the camera (origin): n . p < 0
+    scale = np.where(nx * p_in[..., 0] + ny * p_in[..., 1] + nz * p_in[..., 2] > 0,
+                     np.float32(-1.0), np.float32(1.0)) / np.where(norm > 0, norm, 1.0)
+    nx, ny, nz = nx * scale, ny * scale, nz * scale
+    mi = [x[inner] for x in m]
     var = {}
-    for k, (i, j) in enumerate(((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))):
-        var[i, j] = ch[4 + k] * inv - m[i] * m[j]
+    for c, (i, j) in enumerate(pairs):
+        var[i, j] = ch[4 + c][inner] * inv - mi[i] * mi[j]
     trace = var[0, 0] + var[1, 1] + var[2, 2]
     along = (nx * nx * var[0, 0] + ny * ny * var[1, 1] + nz * nz * var[2, 2]
              + 2.0 * (nx * ny * var[0, 1] + nx * nz * var[0, 2] + ny * nz * var[1, 2]))
+    has_in = valid[inner] & (sw >= min_valid_fraction) & (trace > 1e-12) & (norm > 0)
+    has = np.zeros((h, w), dtype=bool)
+    has[inner] = has_in
+    curvature = np.full((h, w), np.inf, dtype=np.float32)
     with np.errstate(divide="ignore", invalid="ignore"):
-        curvature = np.where(trace > 1e-12, np.maximum(along, 0.0) / trace, np.inf)
-    has = enough & np.isfinite(curvature) & (norm > 0)
-    border = np.zeros_like(has)
-    border[k:-k, k:-k] = True
-    has &= border
-    normal *= has[..., None]
-    curvature = np.where(has, curvature, np.inf).astype(np.float32)
+        curvature[inner] = np.where(has_in, np.maximum(along, 0.0) / trace, np.inf)
+    normal = np.zeros((h, w, 3), dtype=np.float32)
+    normal[inner + (0,)] = nx * has_in
+    normal[inner + (1,)] = ny * has_in
+    normal[inner + (2,)] = nz * has_in
     return SurfaceImage(points=points, valid=valid, normals=normal, curvature=curvature,
                         has_normal=has)

@@ -100,7 +100,8 @@ class PerceptionPipeline:
                                 cfg.segmentation.depth_floor, cfg.segmentation.max_segments,
                                 cfg.segmentation.duplicate_iou)
         lap("segmentation")
-        hyps = describe(surface, segments, intrinsics, cfg, rng, window)
+        hyps = _suppress_duplicate_primitives(describe(surface, segments, intrinsics, cfg, rng,
+                                                       window))
         lap("fitting")
         up = T[:3, :3].T @ np.array([0.0, 0.0, 1.0])  # world up in the camera frame
         candidates: list[PreGrasp] = []
@@ -158,6 +159,38 @@ class PerceptionPipeline:
         timings["total"] = (clock() - t_start) * 1e3
         return Detection(pregrasps=world, timings_ms=timings, centroid=centroid,
                          n_segments=len(segments), n_hypotheses=len(hyps), hypotheses=hyps)
+
+
+def _primitive_direction(p) -> np.ndarray | None:
+    for name in ("axis", "normal"):
+        if hasattr(p, name):
+            return getattr(p, name)
+    if hasattr(p, "rotation"):
+        return p.rotation[:, 2]
+    return None
+
+
+def _suppress_duplicate_primitives(hyps: list[Hypothesis], dist: float = 0.02,
+                                   angle_deg: float = 20.0) -> list[Hypothesis]:
+    """Best of the near-identical primitives that overlapping segments of the soup give
+    (same kind, centres within ``dist``, axes/normals within ``angle_deg``)."""
+    cos_t = np.cos(np.radians(angle_deg))
+    kept: list[Hypothesis] = []
+    for h in sorted(hyps, key=lambda h: -h.quality.score):
+        p = h.primitive
+        d = _primitive_direction(p)
+        dup = False
+        for k in kept:
+            q = k.primitive
+            if q.kind != p.kind or np.linalg.norm(q.center - p.center) >= dist:
+                continue
+            e = _primitive_direction(q)
+            if d is None or e is None or abs(float(d @ e)) > cos_t:
+                dup = True
+                break
+        if not dup:
+            kept.append(h)
+    return kept
 
 
 def _suppress_duplicates(pgs: list[PreGrasp], dist: float = 0.015,
