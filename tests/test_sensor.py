@@ -219,6 +219,9 @@ def test_coarse_to_fine_equals_casting_every_pixel(stride: int) -> None:
         data, pose
     )
     assert fast.rays_cast < 0.6 * full.rays_cast
+    for i, name in enumerate(("rod", "bead", "box", "tet")):  # every object is in the image
+        gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"obj{i}/g0")
+        assert (full.geom_id == gid).sum() > 0, name
     np.testing.assert_array_equal(fast.geom_id, full.geom_id)
     np.testing.assert_allclose(fast.depth, full.depth, atol=2e-6)  # float32 interpolation
     np.testing.assert_allclose(fast.cos_incidence, full.cos_incidence, atol=1e-5)

@@ -156,9 +156,42 @@ class DepthSensor:
             (T.mjGEOM_ELLIPSOID, size.min(axis=1)),
         ):
             inradius = np.where(gt == int(kind), r, inradius)
+        self._build_ray_model(model, seen)
         self._candidates = np.flatnonzero(seen & (gt != int(T.mjGEOM_PLANE)))
         self._cand_box = gt[self._candidates] == int(T.mjGEOM_BOX)
         self._cand_inradius = inradius[self._candidates]
+        self._cand_slow = self._slow[self._candidates]
+
+    def _build_ray_model(self, model: mujoco.MjModel, seen: np.ndarray) -> None:
+        """A private model holding only the seen primitive geoms, as static world geoms.
+
+        ``mj_multiRay`` costs per ray a few ns for every geom of the model, seen or not; the
+        robot's visual geoms and the rest made that most of the sensor's time. Each frame
+        the geoms' world poses are copied from the scene's data into this model's data.
+        Meshes (and height fields) stay in the full model: rays that can reach them (inside
+        their image boxes) are cast there.
+        """
+        T = mujoco.mjtGeom
+        prim = {int(t) for t in (T.mjGEOM_PLANE, T.mjGEOM_SPHERE, T.mjGEOM_CAPSULE,
+                                 T.mjGEOM_ELLIPSOID, T.mjGEOM_CYLINDER, T.mjGEOM_BOX)}  # fmt: skip
+        fast = seen & np.isin(model.geom_type, list(prim))
+        self._fast_ids = np.flatnonzero(fast)
+        self._slow = seen & ~fast
+        spec = mujoco.MjSpec()
+        for i in self._fast_ids:
+            spec.worldbody.add_geom(
+                type=mujoco.mjtGeom(int(model.geom_type[i])),
+                size=[float(v) for v in model.geom_size[i]],
+                contype=0, conaffinity=0, group=0,
+            )  # fmt: skip
+        if self._fast_ids.size == 0:  # an empty model still compiles; rays then hit nothing
+            spec.worldbody.add_site()
+        self._ray_model = spec.compile()
+        self._ray_index = np.full(model.ngeom, -1)
+        self._ray_index[self._fast_ids] = np.arange(self._fast_ids.size)
+        self._ray_planes = np.flatnonzero(model.geom_type[self._fast_ids] == int(T.mjGEOM_PLANE))
+        self._ray_data = mujoco.MjData(self._ray_model)
+        self._ray_geomgroup = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)
 
     def _prepare_pixels(self) -> None:
         cfg, k = self.config, self.intrinsics
@@ -249,7 +282,8 @@ class DepthSensor:
         # Rays are cast at z-depth up to max_range; the image corner's ray is the longest.
         cutoff = cfg.max_range * float(np.linalg.norm(self._rays[0]))
         if not self._interp:
-            dist, gid, nrm = self._cast(data, p, R, np.arange(n), cutoff)
+            slow_mask = self._thin_geoms(data, p, R)[2]
+            dist, gid, nrm = self._cast(data, p, R, np.arange(n), cutoff, slow_mask)
             nrm = tuple(np.ascontiguousarray(c, dtype=np.float32) for c in (nrm @ R).T)
             cast = n
         else:
@@ -264,7 +298,8 @@ class DepthSensor:
 
     def _coarse_to_fine(self, data, p, R, cutoff):
         corners = self._corner_pix
-        cd, cg, cn = self._cast(data, p, R, corners, cutoff)
+        rects, corners_uv, slow_mask = self._thin_geoms(data, p, R)
+        cd, cg, cn = self._cast(data, p, R, corners, cutoff, slow_mask)
         hc, wc = self._hc, self._wc
         g = cg.reshape(hc, wc)
         key = (cn @ _NORMAL_KEY).reshape(hc, wc)  # equal normals <=> equal keys (generic key)
@@ -274,7 +309,6 @@ class DepthSensor:
         uniform &= np.abs(k00 - key[1:, :-1]) < 1e-7
         uniform &= np.abs(k00 - key[1:, 1:]) < 1e-7
         uniform &= np.where(g00 >= 0, self._geom_interp[np.maximum(g00, 0)], True)
-        rects, corners_uv = self._thin_geoms(data, p, R)
         # Blocks around the image of a box corner are cast too: a silhouette corner can poke
         # into a block between its four grid corners (smooth silhouettes only by < s^2/8r px).
         if corners_uv.size:
@@ -287,7 +321,7 @@ class DepthSensor:
         self._mark_rects(uniform, rects)
         need = self._tile_pix[~uniform.ravel()].ravel()
         need = need[need >= 0]  # (a few repeats in padded border tiles are harmless)
-        nd, ng, nn = self._cast(data, p, R, need, cutoff)
+        nd, ng, nn = self._cast(data, p, R, need, cutoff, slow_mask)
 
         # Interpolate inverse depth everywhere (separably), then overwrite what was cast.
         f32 = np.float32
@@ -314,20 +348,52 @@ class DepthSensor:
             nrm.append(col)
         return dist, gid, nrm, corners.size + need.size
 
-    def _cast(self, data, p, R, pix, cutoff):
-        """Cast the rays of pixels ``pix``; return z-depth (-1 = none), geom ids, world normals."""
+    def _cast(self, data, p, R, pix, cutoff, slow_mask=None):
+        """Cast the rays of pixels ``pix``; return z-depth (-1 = none), geom ids, world normals.
+
+        Rays go to the private primitive-only model, except those of pixels in ``slow_mask``
+        (where a mesh may be), which go to the full model.
+        """
         d = np.empty(pix.size)
         g = np.empty(pix.size, dtype=np.int32)
         nrm = np.empty((pix.size, 3))
-        if pix.size:
-            rays = (
-                self._corner_rays if pix is getattr(self, "_corner_pix", None) else self._rays[pix]
+        if pix.size == 0:
+            return d, g, nrm
+        rays = self._corner_rays if pix is getattr(self, "_corner_pix", None) else self._rays[pix]
+        vec = np.ascontiguousarray(rays @ R.T)
+        slow = slow_mask[pix] if slow_mask is not None else np.zeros(pix.size, dtype=bool)
+        if slow.any():
+            idx = np.flatnonzero(slow)
+            d2, g2, n2 = (
+                np.empty(idx.size),
+                np.empty(idx.size, dtype=np.int32),
+                np.empty((idx.size, 3)),
             )
-            vec = np.ascontiguousarray(rays @ R.T)
+            v2 = np.ascontiguousarray(vec[idx])
             mujoco.mj_multiRay(
-                self.model, data, p, vec.ravel(), self._geomgroup, 1, self._exclude_body,
-                g, d, nrm.ravel(), pix.size, cutoff,
+                self.model, data, p, v2.ravel(), self._geomgroup, 1, self._exclude_body,
+                g2, d2, n2.ravel(), idx.size, cutoff,
             )  # fmt: skip
+            d[idx], g[idx], nrm[idx] = d2, g2, n2
+            fast = np.flatnonzero(~slow)
+            if fast.size == 0:
+                return d, g, nrm
+            vec = np.ascontiguousarray(vec[fast])
+        else:
+            fast = None
+        rd = self._ray_data
+        rd.geom_xpos[:] = data.geom_xpos[self._fast_ids]
+        rd.geom_xmat[:] = data.geom_xmat[self._fast_ids]
+        nf = vec.shape[0]
+        d1, g1, n1 = np.empty(nf), np.empty(nf, dtype=np.int32), np.empty((nf, 3))
+        mujoco.mj_multiRay(
+            self._ray_model, rd, p, vec.ravel(), self._ray_geomgroup, 1, -1,
+            g1, d1, n1.ravel(), nf, cutoff,
+        )  # fmt: skip
+        g1 = np.where(g1 >= 0, self._fast_ids[np.maximum(g1, 0)], -1).astype(np.int32)
+        if fast is None:
+            return d1, g1, n1
+        d[fast], g[fast], nrm[fast] = d1, g1, n1
         return d, g, nrm
 
     def _mark_rects(self, uniform: np.ndarray, rects) -> None:
@@ -338,14 +404,16 @@ class DepthSensor:
             j0, j1 = self._bj[max(u0 - 1, 0)], self._bj[min(u1, W - 1)]
             uniform[i0 : i1 + 1, j0 : j1 + 1] = False
 
-    def _thin_geoms(self, data, p, R) -> tuple[list[tuple[int, int, int, int]], np.ndarray]:
+    def _thin_geoms(self, data, p, R):
         """Pixel boxes [u0, u1) x [v0, v1) of visible geoms whose image may be thinner than
         two grid steps (boxes: the smallest width of their projected corners' hull; round
         geoms: their inscribed ball at the far side; meshes: always, no cheap bound), and
-        the image points (2, N) of the corners of box geoms in front of the camera."""
+        the image points (2, N) of the corners of box geoms in front of the camera, and a
+        pixel mask (or None) of where meshes may be seen (their image boxes)."""
         geoms = self._candidates
         if geoms.size == 0:
-            return [], np.zeros((2, 0))
+            self._ray_model.geom_group[:] = 0
+            return [], np.zeros((2, 0)), None
         m, k, cfg = self.model, self.intrinsics, self.config
         aabb = m.geom_aabb[geoms]
         local = aabb[:, None, :3] + aabb[:, None, 3:] * _SIGNS[None]  # (G, 8, 3)
@@ -380,15 +448,33 @@ class DepthSensor:
         w_round = 2.0 * self._cand_inradius * min(k.fx, k.fy) / np.maximum(z_far, _NEAR_CLIP_M)
         width = np.where(self._cand_box, w_box, w_round)
         thin = on_image & (width < 2.0 * cfg.coarse_stride + 1.0)
-        out = []
-        for i in np.flatnonzero(thin):
+        out, slow = [], []
+        for i in np.flatnonzero(thin | (on_image & self._cand_slow)):
             u0 = int(max(np.floor(u_lo[i]) - 1, 0))
             u1 = int(min(np.ceil(u_hi[i]) + 2, cfg.width))
             v0 = int(max(np.floor(v_lo[i]) - 1, 0))
             v1 = int(min(np.ceil(v_hi[i]) + 2, cfg.height))
             if u0 < u1 and v0 < v1:
-                out.append((u0, u1, v0, v1))
+                if thin[i]:
+                    out.append((u0, u1, v0, v1))
+                if self._cand_slow[i]:
+                    slow.append((u0, u1, v0, v1))
+        # Only geoms in the view frustum stay in the ray model's group 0 this frame: geoms
+        # beside or behind the camera would otherwise be tested by every ray (the wrist's
+        # links subtend large angles from the camera, defeating MuJoCo's angular culling).
+        groups = np.ones(self._ray_model.ngeom, dtype=np.int32)
+        groups[self._ray_planes] = 0
+        near = (z > 0).any(1) & ~valid.any(1)  # within the clip distance: keep, conservatively
+        vis = self._ray_index[geoms[on_image | near]]
+        groups[vis[vis >= 0]] = 0
+        self._ray_model.geom_group[:] = groups
+        slow_mask = None
+        if slow:
+            slow_mask = np.zeros((cfg.height, cfg.width), dtype=bool)
+            for u0, u1, v0, v1 in slow:
+                slow_mask[v0:v1, u0:u1] = True
+            slow_mask = slow_mask.ravel()
         box_corner = valid[:, :8] & self._cand_box[:, None]
         uc, vc = u[:, :8][box_corner], v[:, :8][box_corner]
         inside = (uc >= 0) & (uc < cfg.width) & (vc >= 0) & (vc < cfg.height)
-        return out, np.stack([uc[inside], vc[inside]])
+        return out, np.stack([uc[inside], vc[inside]]), slow_mask
