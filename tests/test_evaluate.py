@@ -1,0 +1,134 @@
+"""evaluate.py: the contract's files, numbers that match a recount of the records, resume."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from shapegrasp_env.evaluation.evaluate import build_parser, evaluate, main, recount
+from shapegrasp_env.evaluation.runner import RunSpec, read_records, run_episodes, seeded_specs
+from shapegrasp_env.evaluation.stats import wilson
+
+OBJECTS = "tennis_ball,soda_can,tea_box"
+EPISODES = 6
+BASE = ["--scenario", "table", "--policy", "descriptor", "--objects", OBJECTS, "--episodes",
+        str(EPISODES), "--seed", "3", "--fast", "--hold-s", "1", "--no-progress"]
+CONTRACT_KEYS = {"scenario", "policy", "episodes", "successes", "success_rate", "ci95",
+                 "per_object", "per_strategy"}
+VOLATILE = {"wall_s"}  # wall-clock time differs between runs, nothing else may
+
+
+def strip(record: dict) -> dict:
+    return {k: v for k, v in record.items() if k not in VOLATILE}
+
+
+@pytest.fixture(scope="module")
+def full_run(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("full")
+    assert main([*BASE, "--out", str(out)]) == 0
+    return out
+
+
+def test_writes_the_contract_files(full_run: Path) -> None:
+    results = json.loads((full_run / "results.json").read_text())
+    assert CONTRACT_KEYS <= set(results)
+    assert results["scenario"] == "table" and results["policy"] == "descriptor"
+    assert results["episodes"] == EPISODES and results["errors"] == 0
+    lo, hi = results["ci95"]
+    assert 0 <= lo <= results["success_rate"] <= hi <= 1
+    for stats in results["per_object"].values():
+        assert {"episodes", "successes", "predicted"} <= set(stats)
+    assert set(results["per_object"]) <= set(OBJECTS.split(","))
+    assert set(results["per_strategy"]) >= {"sphere", "cylinder", "box", "disk", "centroid"}
+    report = (full_run / "report.md").read_text()
+    assert "95 % Wilson" in report and "descriptor" in report
+    figure = full_run / "figures" / "per_object_strategy.png"
+    assert figure.stat().st_size > 5000 and figure.read_bytes()[:4] == b"\x89PNG"
+    records = read_records(full_run / "episodes.jsonl")
+    assert [r["seed"] for r in sorted(records, key=lambda r: r["index"])] == [
+        3 + i for i in range(EPISODES)]
+
+
+def test_numbers_match_a_recount_of_the_episode_records(full_run: Path) -> None:
+    results = json.loads((full_run / "results.json").read_text())
+    records = read_records(full_run / "episodes.jsonl")
+    wins = sum(r["success"] for r in records)
+    assert results["successes"] == wins
+    assert results["success_rate"] == pytest.approx(wins / len(records))
+    assert results["ci95"] == pytest.approx(list(wilson(wins, len(records))), abs=1e-4)
+    grasps = [d for r in records for d in r["decisions"] if d["kind"] == "grasp"]
+    for s, stats in results["per_strategy"].items():
+        mine = [d for d in grasps if d["strategy"] == s]
+        assert stats["attempts"] == len(mine)
+        assert stats["successes"] == sum(d["success"] for d in mine)
+    assert sum(v["episodes"] for v in results["per_object"].values()) == len(records)
+    assert sum(v["successes"] for v in results["per_object"].values()) == wins
+    assert sum(v["predicted"] for v in results["per_object"].values()) == sum(
+        r["predicted"] for r in records)
+    # the reward of the env is the truth: a success is a step that paid 1.0
+    assert wins == sum(d["reward"] == 1.0 for d in grasps)
+    assert {k: v for k, v in recount(full_run).items() if k != "seeds"} == {
+        k: results[k] for k in recount(full_run) if k != "seeds"}
+
+
+def test_interrupt_and_resume_gives_the_uninterrupted_totals(full_run: Path,
+                                                             tmp_path: Path) -> None:
+    args = build_parser().parse_args([*BASE, "--out", str(tmp_path)])
+    run = RunSpec("table", "descriptor", {"fast": True, "objects": tuple(OBJECTS.split(",")),
+                                          "hold_s": 1.0})
+    assert run.to_dict() == json.loads((full_run / "run.json").read_text())["run"]
+
+    class Interrupt(Exception):
+        pass
+
+    def stop_after_two(record: dict) -> None:
+        if len(read_records(tmp_path / "episodes.jsonl")) == 2:
+            raise Interrupt
+
+    with pytest.raises(Interrupt):
+        run_episodes(run, seeded_specs(EPISODES, 3), tmp_path, workers=1, progress=False,
+                     on_record=stop_after_two)
+    with (tmp_path / "episodes.jsonl").open("a") as f:
+        f.write('{"index": 5, "seed": 8, "sce')  # killed in the middle of a write
+    assert len(read_records(tmp_path / "episodes.jsonl")) == 2
+    with pytest.raises(FileExistsError):
+        evaluate(args)  # records exist: refuse to overwrite without --resume
+    args.resume, args.workers = True, 2  # resumed in two worker processes
+    resumed = evaluate(args)
+    full = json.loads((full_run / "results.json").read_text())
+    for key in ("episodes", "successes", "success_rate", "ci95", "per_object", "per_strategy",
+                "failure_reasons", "seeds"):
+        assert resumed[key] == full[key], key
+    mine = sorted(read_records(tmp_path / "episodes.jsonl"), key=lambda r: r["index"])
+    theirs = sorted(read_records(full_run / "episodes.jsonl"), key=lambda r: r["index"])
+    assert [strip(r) for r in mine] == [strip(r) for r in theirs]
+
+
+def test_resume_with_other_settings_is_refused(full_run: Path) -> None:
+    args = build_parser().parse_args([*BASE, "--out", str(full_run), "--resume"])
+    args.seed = 4
+    with pytest.raises(ValueError, match="other episodes"):
+        evaluate(args)
+    args.seed, args.policy = 3, "box"
+    with pytest.raises(ValueError, match="other settings"):
+        evaluate(args)
+
+
+def test_wilson_interval_matches_scipy() -> None:
+    stats = pytest.importorskip("scipy.stats")
+    for k, n in [(0, 10), (3, 10), (10, 10), (57, 200), (1, 3)]:
+        ci = stats.binomtest(k, n).proportion_ci(0.95, method="wilson")
+        assert wilson(k, n) == pytest.approx((ci.low, ci.high), abs=1e-9)
+    with pytest.raises(ValueError):
+        wilson(4, 3)
+
+
+def test_bad_arguments_are_reported(tmp_path: Path, capsys) -> None:
+    assert main(["--scenario", "table", "--policy", "learned", "--episodes", "1", "--seed",
+                 "0", "--out", str(tmp_path)]) == 2
+    assert "--model" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--scenario", "kitchen", "--policy", "descriptor", "--episodes", "1", "--seed",
+              "0", "--out", str(tmp_path)])
