@@ -111,3 +111,25 @@ def test_timings_cover_every_stage():
     assert {"normals", "segmentation", "fitting", "pregrasps", "refinement", "accessibility",
             "total"} <= set(det.timings_ms)
     assert all(v >= 0 for v in det.timings_ms.values())
+
+
+def test_success_rate_over_many_viewpoints():
+    """All checks on 90 views (5 objects x 3 distances x 3 elevations x 2 azimuths).
+
+    Known misses (docs/perception.md): the 1.6 cm thin disk at 0.95 m merges with the table
+    from some directions, and an upright can's cap can outscore its side from high views.
+    """
+    passed = total = 0
+    for name, kind in KIND.items():
+        for dist in (0.55, 0.75, 0.95):
+            for el in (35.0, 50.0, 65.0):
+                for az in (20.0, 110.0):
+                    depth, T, truth = frame(name, dist, el, az, seed=int(dist * 100 + el + az))
+                    det = PIPE.detect(depth, INTRINSICS, T)
+                    mine = det.by_strategy(kind)
+                    ok = bool(mine) and all(matches(mine[0].primitive, truth).values())
+                    if name != "upright":
+                        ok = ok and det.pregrasps[0].strategy == kind
+                    passed += ok
+                    total += 1
+    assert passed >= 0.9 * total, f"{passed}/{total}"

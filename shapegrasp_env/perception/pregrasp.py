@@ -4,13 +4,14 @@ Hand frame (design.md): origin at the palm centre, +z the approach direction (ou
 palm), +x from finger 3 toward the fingers 1/2 side; y = z x x.
 
 ```
-        fingers 1,2          CYLINDRICAL: fingers curl in the x-z plane,
-           ||                  a grasped cylinder's axis lies along hand y
-   x  <----[palm]----          SPHERICAL: fingers ~120 deg apart around z
-           ||                  approach toward the centre
-         finger 3            z (approach) points into the page, toward the object
+   view along +z (behind the hand, looking where it approaches); +y points down the page
+        finger 3
+           o            CYLINDRICAL: fingers 1/2 side by side opposite finger 3, curling in
+           |            the x-z plane: a grasped cylinder's axis lies along hand y
+   --------+------> +x  SPHERICAL: the three fingers ~120 deg apart around z, approach
+       o       o        toward the centre
+   finger 1  finger 2
 ```
-
 Every pre-grasp lives in a region parametrised by curvilinear coordinates ``q`` with the
 nominal pose at ``q = 0`` (paper, Fig. 3):
 - cylinder: (angle around the axis, shift along the axis) at fixed radius;
