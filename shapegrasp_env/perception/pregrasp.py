@@ -4,20 +4,22 @@ Hand frame (design.md): origin at the palm centre, +z the approach direction (ou
 palm), +x from finger 3 toward the fingers 1/2 side; y = z x x.
 
 ```
-   view along +z (behind the hand, looking where it approaches); +y points down the page
-        finger 3
-           o            CYLINDRICAL: fingers 1/2 side by side opposite finger 3, curling in
-           |            the x-z plane: a grasped cylinder's axis lies along hand y
-   --------+------> +x  SPHERICAL: the three fingers ~120 deg apart around z, approach
-       o       o        toward the centre
-   finger 1  finger 2
+   view along +z (from behind the palm, looking where it approaches; z into the page)
+
+                        o  finger 1
+   finger 3  o ----+------------> +x     CYLINDRICAL: fingers 1/2 side by side opposite
+                   |    o  finger 2      finger 3, all curling in the x-z plane: a grasped
+                   v +y                  cylinder's axis lies along hand y
+                                         SPHERICAL: fingers 1/2 spread, the three ~120 deg
+                                         apart around z, approach toward the centre
 ```
+
 Every pre-grasp lives in a region parametrised by curvilinear coordinates ``q`` with the
 nominal pose at ``q = 0`` (paper, Fig. 3):
 - cylinder: (angle around the axis, shift along the axis) at fixed radius;
 - sphere: two angles (rotation of the approach about the hand x and y axes through the
   centre), i.e. spherical coordinates at fixed radius;
-- box: one translation along the hand y axis (along the edges the fingers close across);
+- box: one translation along hand y (the edges the fingers do not close across);
 - disk: one rotation about the disk normal (the approach axis).
 The palm sits on the approach ray, ``standoff`` in front of the primitive's surface.
 All computations here are in the camera frame; the pipeline maps results to the world.
