@@ -4,16 +4,22 @@ No GPU or OpenGL context is needed: depth comes from ``mujoco.mj_multiRay`` agai
 scene's collision geoms (what the fingers can touch is what the sensor sees), then the
 structured-light noise model of :mod:`shapegrasp_env.sim.noise` is applied.
 
-Speed: casting all 320 x 240 rays costs more than the 5 ms budget once a robot is in the
-scene, so rays are cast coarse-to-fine. A grid of every ``coarse_stride``-th pixel is cast
-first. Inside a grid cell whose four corners hit the same planar face (a plane or one face
-of a box: same geom, same normal), inverse depth is affine in the pixel coordinates, so it
-is interpolated exactly. Every other cell (edges, curved or mesh surfaces) is cast at full
-resolution, and so is the projected bounding box of every geom that could slip between
-grid samples: geoms of moving bodies (objects, robot links), non-planar geoms and small
-static ones. ``coarse_stride=1`` casts every pixel. The one approximation left: a thin
-static planar geom seen as a diagonal sliver less than ``coarse_stride`` px wide could be
-missed; the scenes' static geoms (floor, table, tripod) are not like that.
+Speed (5 ms per 320 x 240 frame with the robot in the scene; casting every pixel through the
+scene's model took ~15 ms), without changing the image:
+
+- rays go to a private model holding only the primitive geoms the sensor can see, and each
+  frame only those in the view frustum (MuJoCo's cost per ray grows with every geom of the
+  model and with geoms near the camera); rays inside a mesh geom's image box go to the full
+  model (meshes are not copied: MuJoCo re-centres them when compiling);
+- coarse-to-fine: every ``coarse_stride``-th pixel (and the last row and column) is cast
+  first; a grid cell whose four corners hit the same geom with the same normal is one planar
+  face, where inverse depth is affine in the pixel coordinates, so it is interpolated
+  exactly; every other cell is cast in full;
+- cells are cast in full where something could hide between grid samples: inside the image
+  box of every geom that may look thinner than two grid steps, and around the image of every
+  box corner (a silhouette corner can poke into a cell between its grid corners).
+
+``coarse_stride=1`` casts every pixel. See docs/sensor.md for the argument and its limits.
 """
 
 from __future__ import annotations
@@ -27,7 +33,7 @@ from shapegrasp_env.perception.camera import CameraIntrinsics
 from shapegrasp_env.sim.camera_frames import camera_pose_opencv
 from shapegrasp_env.sim.noise import NoiseParams, apply_noise
 
-_NEAR_CLIP_M = 0.05  # bounding boxes are clipped here before projection (see _forced_rects)
+_NEAR_CLIP_M = 0.05  # bounding boxes are clipped here before projection (see _thin_geoms)
 _BOX_EDGES = np.array(
     [(a, b) for a in range(8) for b in range(8) if a < b and bin(a ^ b).count("1") == 1]
 )
