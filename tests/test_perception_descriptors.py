@@ -77,7 +77,8 @@ def test_lying_cylinder_refined_to_approach_from_above():
     # from above: within 45 deg of straight down, and far steeper than the side approach
     assert on.refined and on.approach @ down > np.cos(np.radians(45))
     assert np.degrees(np.arccos(nominal.approach @ down) - np.arccos(on.approach @ down)) > 25
-    assert on.g_points > 0 and on.e_surface is not None and on.e_surface[2] > 0.9
+    assert 0 < on.g_points <= on.g_maxpoints and on.e_surface is not None
+    assert on.e_surface[2] > 0.9  # the table's normal
     assert ray_miss(on.primitive.center, on.position, on.approach) < 0.02  # still aimed at it
     # refinement off: no pose from above; the nominal (side) pose sweeps the hand through the
     # table, so accessibility rejects it, and without accessibility it is still horizontal

@@ -81,6 +81,7 @@ def test_random_frames_never_crash_and_give_valid_pregrasps(seed, missing, kind)
         R = p.pose[:3, :3]
         assert np.allclose(R.T @ R, np.eye(3), atol=1e-6) and np.linalg.det(R) > 0
         assert np.all(np.isfinite(p.pose)) and p.preshape in ("spherical", "cylindrical")
+        assert 0 <= p.g_points <= p.g_maxpoints or p.g_maxpoints == 0
 
 
 def test_config_rejects_nonsense_and_loads_the_preset():

@@ -117,7 +117,7 @@ def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.nd
         frac = np.minimum(1.0, count / max(g_max, 1e-9) / facing)
         dist = region.distances(qs)
         cost = -rc.weight * frac * align + rc.angle_cost * dist[:, 0] + rc.shift_cost * dist[:, 1]
-        return cost, count, e
+        return cost, count, e, g_max * facing
 
     bounds = region.bounds
     axes = [np.linspace(lo, hi, rc.grid_steps) if hi > lo else np.array([0.0]) for lo, hi in bounds]
@@ -125,7 +125,7 @@ def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.nd
         axes[1] = np.unique(np.r_[axes[1][:: max(1, len(axes[1]) // 3)], 0.0])
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(bounds))
     grid = np.vstack([np.zeros(len(bounds)), grid])
-    costs, _, _ = evaluate(grid)
+    costs = evaluate(grid)[0]
     q0 = grid[int(np.argmin(costs))]
     if len(pts) and costs.min() < costs[0]:
         # bounded local search within one grid cell of the best grid point
@@ -137,11 +137,12 @@ def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.nd
         q_best = res.x if res.fun <= costs.min() else q0
     else:
         q_best = np.zeros(len(bounds))
-    cost, count, e = evaluate(q_best[None])
+    _, count, e, g_max_eff = evaluate(q_best[None])
     pg.pose = region.pose(q_best)
     pg.region_coords = tuple(float(v) for v in q_best)
     pg.g_points = int(count[0])
-    pg.g_maxpoints = float(g_max)
+    # the most this volume could hold as seen: at least what it does hold
+    pg.g_maxpoints = float(max(g_max_eff[0], count[0]))
     pg.e_surface = e[0] if count[0] > 0 else None
     pg.refined = bool(np.any(np.abs(q_best) > 1e-6))
     return pg
