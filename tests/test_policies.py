@@ -150,3 +150,29 @@ def test_learned_policy_acts_validly_and_rejects_a_model_of_other_spaces(
     other.close()
     with pytest.raises(FileNotFoundError):
         make_policy("learned", env, model_path=tmp_path / "missing.zip")
+
+
+@pytest.mark.slow
+def test_descriptor_beats_a_uniformly_random_valid_slot(tmp_path) -> None:
+    """The paper's premise: choosing by descriptor score beats picking any candidate.
+
+    Same 80 seeded episodes (same objects, poses and first views) for both policies, full
+    trial (10 s hold); one-sided Fisher exact test at 1 %, so chance alone passes it at most
+    once in a hundred runs.
+    """
+    stats = pytest.importorskip("scipy.stats")
+    from shapegrasp_env.evaluation.runner import RunSpec, run_episodes, seeded_specs
+
+    env_kwargs = {"fast": True, "objects": ("soda_can", "tea_box", "tennis_ball", "chips_can",
+                                            "sugar_box", "wooden_cube")}
+    specs = seeded_specs(80, seed=100)
+    wins = {}
+    for name in ("descriptor", "random"):
+        records = run_episodes(RunSpec("table", name, env_kwargs), specs, tmp_path / name,
+                               workers=2, progress=False)
+        assert not [r for r in records if "error" in r]
+        wins[name] = sum(r["success"] for r in records)
+    n = len(specs)
+    table = [[wins["descriptor"], n - wins["descriptor"]], [wins["random"], n - wins["random"]]]
+    p = stats.fisher_exact(table, alternative="greater").pvalue
+    assert wins["descriptor"] > wins["random"] and p < 0.01, (wins, p)
