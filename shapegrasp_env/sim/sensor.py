@@ -44,6 +44,7 @@ _WIDTH_DIRS = np.stack(
         np.sin(np.linspace(0, np.pi, 16, endpoint=False)),
     ]
 )
+_NEIGHBOURS = np.array([(dv, du) for dv in (-1, 0, 1) for du in (-1, 0, 1)]).T  # 3x3 cells
 _SIGNS = np.array([[(i >> k & 1) * 2 - 1 for k in range(3)] for i in range(8)], dtype=np.float64)
 
 
@@ -321,9 +322,9 @@ class DepthSensor:
             W, H = self.config.width, self.config.height
             bu = self._bj[np.clip(corners_uv[0].astype(np.intp), 0, W - 1)]
             bv = self._bi[np.clip(corners_uv[1].astype(np.intp), 0, H - 1)]
-            for dv in (-1, 0, 1):
-                for du in (-1, 0, 1):
-                    uniform[np.clip(bv + dv, 0, hc - 2), np.clip(bu + du, 0, wc - 2)] = False
+            rows = np.clip(bv[:, None] + _NEIGHBOURS[0], 0, hc - 2)
+            cols = np.clip(bu[:, None] + _NEIGHBOURS[1], 0, wc - 2)
+            uniform[rows, cols] = False
         self._mark_rects(uniform, rects)
         need = self._tile_pix[~uniform.ravel()].ravel()
         need = need[need >= 0]  # (a few repeats in padded border tiles are harmless)
