@@ -7,7 +7,8 @@ See ``docs/perception.md``.
 from shapegrasp_env.perception.camera import CameraIntrinsics
 from shapegrasp_env.perception.centroid import centroid_pregrasp
 from shapegrasp_env.perception.config import PerceptionConfig, ThresholdSet
-from shapegrasp_env.perception.pipeline import Detection, PerceptionPipeline, check_inputs
+from shapegrasp_env.perception.inputs import check_inputs
+from shapegrasp_env.perception.pipeline import Detection, PerceptionPipeline
 from shapegrasp_env.perception.pregrasp import PRESHAPES, STRATEGIES, PreGrasp, Region
 from shapegrasp_env.perception.primitives import (
     BoxPrimitive,

@@ -13,6 +13,7 @@ from scipy.ndimage import label
 
 from shapegrasp_env.perception.camera import CameraIntrinsics
 from shapegrasp_env.perception.config import PerceptionConfig
+from shapegrasp_env.perception.inputs import check_inputs
 from shapegrasp_env.perception.normals import point_image
 from shapegrasp_env.perception.pregrasp import PreGrasp, _horizontal_x
 from shapegrasp_env.perception.primitives import ClusterPrimitive
@@ -57,8 +58,6 @@ def centroid_pregrasp(depth: np.ndarray, intrinsics: CameraIntrinsics, world_T_c
     ``table_plane``: optional world-frame plane (a, b, c, d) with a x + b y + c z + d = 0;
     estimated from the frame when None. The input is checked like ``detect``'s.
     """
-    from shapegrasp_env.perception.pipeline import check_inputs
-
     config = config or PerceptionConfig()
     check_inputs(depth, intrinsics, world_T_camera)
     rng = rng if rng is not None else np.random.default_rng(config.ransac.seed)
