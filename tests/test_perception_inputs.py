@@ -111,3 +111,13 @@ def test_float64_depth_is_accepted():
     a = PIPE.detect(depth, INTRINSICS, Tc)
     b = PIPE.detect(depth.astype(np.float64), INTRINSICS, Tc)
     assert [p.strategy for p in a.pregrasps] == [p.strategy for p in b.pregrasps]
+
+
+def test_perception_imports_neither_sim_nor_envs():
+    import subprocess
+    import sys
+    code = ("import sys, shapegrasp_env.perception; "
+            "bad = [m for m in sys.modules if m.startswith(('shapegrasp_env.sim', "
+            "'shapegrasp_env.envs', 'mujoco'))]; print(bad); sys.exit(1 if bad else 0)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stdout + out.stderr
