@@ -66,6 +66,7 @@ def run(args: argparse.Namespace) -> dict:
         "height": config.height,
         "ms_raycast": round(ms_ideal, 3),
         "ms_noise": round(ms - ms_ideal, 3),
+        "ms_per_frame_median": round(1000.0 * float(np.median(capture_s)), 3),
         "ms_per_frame_p90": round(1000.0 * float(np.percentile(capture_s, 90)), 3),
         "rays_per_frame": int(np.mean(rays)),
         "viewpoints": views,
