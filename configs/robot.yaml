@@ -22,7 +22,7 @@ trial:
   lift_height: 0.3           # m (paper)
   hold_s: 10.0               # s (paper)
   approach_s: 1.0
-  compliant_fraction: 0.4    # last part of the approach with lowered gains
+  compliant_fraction: 0.2    # last part of the approach with lowered gains
   compliant_scale: 0.01      # stiffness factor of the compliant stage, all directions
   settle_s: 0.2
   via_offsets: [[0.1, 0.0], [0.0, 0.1], [0.05, 0.05]]

@@ -9,16 +9,17 @@ operational-space law. Only contacts and friction hold the object.
 
 Failure reasons: ``unreachable`` (no IK solution within joint limits for the pre-grasp or the
 intermediate pose), ``collision`` (before closing, the arm was blocked on its way to the
-intermediate pose, or the palm ended farther than the tolerances from the pre-grasp while
-touching something), ``no_contact`` (after closing no hand geom touches the object),
-``slipped`` (hand contact lost during the lift, or the object did not rise with the hand),
-``dropped`` (lost during the hold), ``sim_error`` (a MuJoCo warning or non-finite state).
+intermediate pose, or the palm ended farther than the tolerances from the pre-grasp after
+touching something during the approach), ``no_contact`` (after closing no hand geom touches
+the object), ``slipped`` (hand contact lost during the lift, or the object did not rise with
+the hand), ``dropped`` (lost during the hold), ``sim_error`` (a MuJoCo warning or non-finite state).
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -43,7 +44,7 @@ class TrialConfig:
     hold_s: float = 10.0
     """Hold time after the lift (paper: 10 s)."""
     approach_s: float = 1.0
-    compliant_fraction: float = 0.4
+    compliant_fraction: float = 0.2
     """Final fraction of the approach path run with lowered gains."""
     compliant_scale: float = 0.01
     """Stiffness factor of the compliant stage (all six directions)."""
@@ -58,8 +59,8 @@ class TrialConfig:
     """Time the stalled hand keeps squeezing before the lift starts."""
     lift_s: float = 1.5
     collision_pos_tol: float = 0.025
-    """m: palm farther than this from the pre-grasp after the approach, while touching
-    something = collision."""
+    """m: palm farther than this from the pre-grasp after the approach, and the robot touched
+    something during the approach = collision."""
     collision_rot_tol: float = 0.25
     """rad: same for orientation."""
     lift_success_fraction: float = 0.8
@@ -197,14 +198,24 @@ def _trial(scene, T_pg: np.ndarray, preshape: str, config: TrialConfig, obj: str
         details["object_pos_intermediate"] = scene.object_pos(obj).tolist()
 
     # --- operational-space approach, compliant in its final stage
+    touched = [False]
+
+    def watch_touch() -> None:
+        touched[0] = touched[0] or _robot_touching(scene)
+
     _line(scene, arm, hand, T_pg, config.approach_s, config.compliant_scale,
-          config.compliant_fraction)
+          config.compliant_fraction, watch_touch)
     arm.hold_pose(T_pg, config.compliant_scale)
-    run_control(scene, arm, config.settle_s, lambda: hand.update(arm.dt))
+
+    def settle_step() -> None:
+        hand.update(arm.dt)
+        watch_touch()
+
+    run_control(scene, arm, config.settle_s, settle_step)
     palm = scene.palm_pose()
     pos_err = float(np.linalg.norm(palm[:3, 3] - T_pg[:3, 3]))
     rot_err = float(np.linalg.norm(arm_mod.rotation_error(T_pg[:3, :3], palm[:3, :3])))
-    touching = _robot_touching(scene)
+    touching = touched[0]  # the robot touched something during the approach
     details.update(approach_pos_error=pos_err, approach_rot_error=rot_err, touching=touching)
     if obj is not None:
         details["object_pos_pregrasp"] = scene.object_pos(obj).tolist()
@@ -284,9 +295,11 @@ def _trial(scene, T_pg: np.ndarray, preshape: str, config: TrialConfig, obj: str
 
 
 def _line(scene, arm: ArmController, hand: HandController, T_goal: np.ndarray, duration: float,
-          final_scale: float, final_fraction: float = 0.0) -> None:
+          final_scale: float, final_fraction: float = 0.0,
+          on_step: Callable[[], None] | None = None) -> None:
     """Palm along a straight minimum-jerk line to ``T_goal`` (orientation held at the goal's)
-    under the operational-space law; the last ``final_fraction`` with stiffness ``final_scale``."""
+    under the operational-space law; the last ``final_fraction`` with stiffness ``final_scale``.
+    ``on_step`` runs after every control period."""
     d = scene.data
     p0, p1 = d.site_xpos[scene.palm_site].copy(), T_goal[:3, 3]
     t0 = d.time
@@ -297,6 +310,8 @@ def _line(scene, arm: ArmController, hand: HandController, T_goal: np.ndarray, d
         target[:3, 3] = p0 + min_jerk(s)[0] * (p1 - p0)
         arm.hold_pose(target, final_scale if s >= 1.0 - final_fraction else 1.0)
         hand.update(arm.dt)
+        if on_step is not None:
+            on_step()
 
     run_control(scene, arm, duration, step)
 

@@ -8,7 +8,7 @@
   (Aw); the knuckle arm (A1 = 50 mm) carries the inner joint. Finger 3 has a fixed knuckle on the
   other side. Each finger: inner link (A2 = 70 mm) and outer link (A3 = 50 mm) with the outer
   link bent inward by a fixed 42 deg (Phi3). Joint zero of the inner joint is the finger splayed
-  50 deg outward so that the 0-140 deg range ends with the inner link parallel to the palm.
+  35 deg outward (open aperture ~17 cm; see README.md for why).
   Knuckle frames have x pointing radially outward; every finger closes toward its local -x.
 
   The TorqueSwitch (one motor per finger, clutch, breakaway, stall) is a controller-level state
@@ -87,7 +87,7 @@
         <joint name="f1_spread" axis="0 0 1" range="0 3.1416" damping="0.1" armature="0.005"/>
         <geom class="bh8_visual" type="box" size="0.03 0.012 0.008" pos="0.025 0 0.009"/>
         <geom name="f1_knuckle_geom" class="bh8_collision" type="box" size="0.03 0.012 0.008" pos="0.025 0 0.009"/>
-        <body name="f1_inner" pos="0.05 0 0.012" quat="0.906308 0 0.422618 0">
+        <body name="f1_inner" pos="0.05 0 0.012" quat="0.953717 0 0.300706 0">
           <inertial pos="0 0 0.035" mass="0.062" diaginertia="0.000028 0.000028 0.000005"/>
           <joint name="f1_inner" range="0 2.4435"/>
           <geom class="bh8_visual" type="capsule" size="0.012" fromto="0 0 0 0 0 0.07"/>
@@ -108,7 +108,7 @@
         <joint name="f2_spread" axis="0 0 -1" range="0 3.1416" damping="0.1" armature="0.005"/>
         <geom class="bh8_visual" type="box" size="0.03 0.012 0.008" pos="0.025 0 0.009"/>
         <geom name="f2_knuckle_geom" class="bh8_collision" type="box" size="0.03 0.012 0.008" pos="0.025 0 0.009"/>
-        <body name="f2_inner" pos="0.05 0 0.012" quat="0.906308 0 0.422618 0">
+        <body name="f2_inner" pos="0.05 0 0.012" quat="0.953717 0 0.300706 0">
           <inertial pos="0 0 0.035" mass="0.062" diaginertia="0.000028 0.000028 0.000005"/>
           <joint name="f2_inner" range="0 2.4435"/>
           <geom class="bh8_visual" type="capsule" size="0.012" fromto="0 0 0 0 0 0.07"/>
@@ -128,7 +128,7 @@
       <body name="f3_knuckle" pos="0 0 0.08" quat="0 0 0 1">
         <geom class="bh8_visual" type="box" size="0.012 0.012 0.008" pos="0.045 0 0.009"/>
         <geom name="f3_knuckle_geom" class="bh8_collision" type="box" size="0.012 0.012 0.008" pos="0.045 0 0.009"/>
-        <body name="f3_inner" pos="0.05 0 0.012" quat="0.906308 0 0.422618 0">
+        <body name="f3_inner" pos="0.05 0 0.012" quat="0.953717 0 0.300706 0">
           <inertial pos="0 0 0.035" mass="0.062" diaginertia="0.000028 0.000028 0.000005"/>
           <joint name="f3_inner" range="0 2.4435"/>
           <geom class="bh8_visual" type="capsule" size="0.012" fromto="0 0 0 0 0 0.07"/>
