@@ -94,9 +94,11 @@ box:
   rectangularity_exponent: 2.0
 disk:
   enabled: true
-  # same bounds as the spherical preshape
+  # as the spherical preshape
   min_radius: 0.02
-  max_radius: 0.1
+  # max: approached along its normal the open fingertips reach 0.05 + 0.12 m from the palm centre
+  # and close onto the rim from outside: a plate of r ~ 0.12 m still fits
+  max_radius: 0.12
   # sharpens hull/circle ratio against boxes
   circularity_exponent: 2.0
 pregrasp:
@@ -138,7 +140,7 @@ refine:
 accessibility:
   enabled: true
   # pixel stride of the point cloud swept (at 320x240, scaled)
-  stride: 5
+  stride: 4
   # m behind the palm (the arm's approach starts 10 cm back)
   sweep_length: 0.25
   # palm 0.076 m + finger knuckles
@@ -147,10 +149,12 @@ accessibility:
   half_y: 0.04
   # points this close in front of the palm still count
   front_margin: 0.005
-  # score *= exp(-colliding / collision_scale)
-  collision_scale: 8.0
-  # reject above this many colliding points
-  max_collisions: 40
+  # colliding points are counted as 320x240 pixels: ~30 px is a 1.5 cm patch at 0.8 m, a real
+  # obstacle; single flying pixels at silhouettes must not veto a grasp score *= exp(-colliding /
+  # collision_scale)
+  collision_scale: 30.0
+  # reject above this many colliding pixels
+  max_collisions: 150
 tracking:
   min_rate_hz: 3.0
   # rate = hits in the last window_s / window_s
@@ -162,9 +166,15 @@ tracking:
   # forget tracks not seen for this long
   max_age_s: 1.5
 centroid:
+  # compute the centroid candidate in detect()
   enabled: true
   # m; points this close to the support plane are the plane
   plane_distance: 0.01
+  # a plane holding less of the points is no support
+  min_support_fraction: 0.2
+  # a box/disk face this parallel to the support and within plane_distance of it is the support
+  # surface (e.g. a strip of table cut off by a dropout band), not an object
+  coplanar_angle_deg: 15.0
   # pixel stride (at 320x240, scaled) of the clustered image
   stride: 2
   plane_iterations: 48

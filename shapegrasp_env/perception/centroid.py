@@ -49,6 +49,41 @@ def support_plane(points: np.ndarray, rng: np.random.Generator, iterations: int,
     return normal, float(-normal @ mean)
 
 
+def estimate_support(points: np.ndarray, valid: np.ndarray, config: PerceptionConfig,
+                     rng: np.random.Generator) -> tuple[np.ndarray, float] | None:
+    """The dominant plane of a point image (camera frame, camera side positive), or None
+    when no plane holds ``centroid.min_support_fraction`` of a sample of the points."""
+    cc = config.centroid
+    flat = points[valid]
+    if len(flat) < 3:
+        return None
+    sample = flat[rng.integers(0, len(flat), size=min(len(flat), cc.sample_points))]
+    sample = sample.astype(np.float64)
+    plane = support_plane(sample, rng, cc.plane_iterations, cc.plane_distance)
+    if plane is None:
+        return None
+    n, d = plane
+    if np.mean(np.abs(sample @ n + d) < cc.plane_distance) < cc.min_support_fraction:
+        return None
+    return n, d
+
+
+def plane_to_camera(table_plane: np.ndarray,
+                    world_T_camera: np.ndarray) -> tuple[np.ndarray, float]:
+    """A world plane (a, b, c, d) as a camera-frame (unit normal, offset), camera side > 0."""
+    R, t = world_T_camera[:3, :3], world_T_camera[:3, 3]
+    plane = np.asarray(table_plane, float)
+    if plane.shape != (4,) or np.linalg.norm(plane[:3]) < 1e-12:
+        raise ValueError(f"table_plane must be (a, b, c, d) with a nonzero normal, got {plane}")
+    n_c = R.T @ plane[:3]
+    scale = np.linalg.norm(n_c)
+    n_c = n_c / scale
+    d_c = (plane[3] + plane[:3] @ t) / scale
+    if d_c < 0:  # make the camera side positive: n . p + d > 0 at the camera (origin)
+        n_c, d_c = -n_c, -d_c
+    return n_c, float(d_c)
+
+
 def centroid_pregrasp(depth: np.ndarray, intrinsics: CameraIntrinsics, world_T_camera: np.ndarray,
                       table_plane: np.ndarray | None = None,
                       config: PerceptionConfig | None = None,
@@ -62,33 +97,24 @@ def centroid_pregrasp(depth: np.ndarray, intrinsics: CameraIntrinsics, world_T_c
     check_inputs(depth, intrinsics, world_T_camera)
     rng = rng if rng is not None else np.random.default_rng(config.ransac.seed)
     points, valid = point_image(depth, intrinsics, config.min_depth, config.max_depth)
-    return centroid_from_points(points, valid, world_T_camera, table_plane, config, rng)
+    if table_plane is not None:
+        plane = plane_to_camera(table_plane, world_T_camera)
+    else:
+        plane = estimate_support(points, valid, config, rng)
+    return centroid_from_points(points, valid, world_T_camera, plane, config)
 
 
 def centroid_from_points(points: np.ndarray, valid: np.ndarray, world_T_camera: np.ndarray,
-                         table_plane: np.ndarray | None, config: PerceptionConfig,
-                         rng: np.random.Generator) -> PreGrasp | None:
-    """:func:`centroid_pregrasp` on an already computed point image."""
+                         plane_c: tuple[np.ndarray, float] | None,
+                         config: PerceptionConfig) -> PreGrasp | None:
+    """:func:`centroid_pregrasp` on a point image and a camera-frame support plane (or None:
+    every valid point is a candidate object point)."""
     cc = config.centroid
     if not valid.any():
         return None
     stride = max(1, int(round(cc.stride * valid.shape[1] / 320)))
     points, valid = points[::stride, ::stride], valid[::stride, ::stride]
     R, t = world_T_camera[:3, :3], world_T_camera[:3, 3]
-    if table_plane is not None:
-        plane = np.asarray(table_plane, float)
-        n_c = R.T @ plane[:3]
-        scale = np.linalg.norm(n_c)
-        n_c = n_c / scale
-        d_c = (plane[3] + plane[:3] @ t) / scale
-        if d_c < 0:  # make the camera side positive: n . p + d > 0 at the camera (origin)
-            n_c, d_c = -n_c, -d_c
-        plane_c = (n_c, d_c)
-    else:
-        flat = points[valid]
-        sample = flat[rng.integers(0, len(flat), size=min(len(flat), cc.sample_points))]
-        plane_c = support_plane(sample.astype(np.float64), rng, cc.plane_iterations,
-                                cc.plane_distance)
     if plane_c is None:
         above = valid
     else:

@@ -133,8 +133,10 @@ class DiskConfig:
     """Disk descriptor: plane + minimum enclosing circle (spherical preshape, see docs)."""
 
     enabled: bool = True
-    min_radius: float = 0.02  # same bounds as the spherical preshape
-    max_radius: float = 0.10
+    min_radius: float = 0.02  # as the spherical preshape
+    # max: approached along its normal the open fingertips reach 0.05 + 0.12 m from the palm
+    # centre and close onto the rim from outside: a plate of r ~ 0.12 m still fits
+    max_radius: float = 0.12
     circularity_exponent: float = 2.0  # sharpens hull/circle ratio against boxes
 
 
@@ -174,13 +176,15 @@ class AccessibilityConfig:
     """Free space along the approach: sweep the hand box back from the pre-grasp pose."""
 
     enabled: bool = True
-    stride: int = 5  # pixel stride of the point cloud swept (at 320x240, scaled)
+    stride: int = 4  # pixel stride of the point cloud swept (at 320x240, scaled)
     sweep_length: float = 0.25  # m behind the palm (the arm's approach starts 10 cm back)
     half_x: float = 0.06  # palm 0.076 m + finger knuckles
     half_y: float = 0.04  # palm 0.046 m + margin
     front_margin: float = 0.005  # points this close in front of the palm still count
-    collision_scale: float = 8.0  # score *= exp(-colliding / collision_scale)
-    max_collisions: int = 40  # reject above this many colliding points
+    # colliding points are counted as 320x240 pixels: ~30 px is a 1.5 cm patch at 0.8 m,
+    # a real obstacle; single flying pixels at silhouettes must not veto a grasp
+    collision_scale: float = 30.0  # score *= exp(-colliding / collision_scale)
+    max_collisions: int = 150  # reject above this many colliding pixels
 
 
 @dataclass(frozen=True)
@@ -196,10 +200,15 @@ class TrackingConfig:
 
 @dataclass(frozen=True)
 class CentroidConfig:
-    """The paper's centroid baseline: approach the largest cluster's centroid."""
+    """The support plane (also used to drop descriptor fits of the table itself) and the
+    paper's centroid baseline: approach the largest cluster's centroid."""
 
-    enabled: bool = True
+    enabled: bool = True  # compute the centroid candidate in detect()
     plane_distance: float = 0.01  # m; points this close to the support plane are the plane
+    min_support_fraction: float = 0.2  # a plane holding less of the points is no support
+    # a box/disk face this parallel to the support and within plane_distance of it is the
+    # support surface (e.g. a strip of table cut off by a dropout band), not an object
+    coplanar_angle_deg: float = 15.0
     stride: int = 2  # pixel stride (at 320x240, scaled) of the clustered image
     plane_iterations: int = 48
     min_cluster_px: int = 60

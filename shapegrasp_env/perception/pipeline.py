@@ -1,8 +1,8 @@
 """``PerceptionPipeline.detect``: one depth frame in, ranked pre-grasps out (stateless).
 
-Stages (each timed in ``Detection.timings_ms``): points, normals, segmentation, fitting,
-pregrasps, refinement, accessibility, centroid. Everything is computed in the camera frame
-and mapped to the world frame at the end.
+Stages (each timed in ``Detection.timings_ms``): points, support (the dominant plane),
+normals, segmentation, fitting, pregrasps, refinement, accessibility, centroid. Everything
+is computed in the camera frame and mapped to the world frame at the end.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from shapegrasp_env.perception.camera import CameraIntrinsics
-from shapegrasp_env.perception.centroid import centroid_from_points
+from shapegrasp_env.perception.centroid import centroid_from_points, estimate_support
 from shapegrasp_env.perception.config import PerceptionConfig, scaled_area_px, scaled_px
 from shapegrasp_env.perception.descriptors import Hypothesis, describe
 from shapegrasp_env.perception.environment import (
@@ -71,6 +71,8 @@ class PerceptionPipeline:
         if not valid.any():
             timings["total"] = (clock() - t_start) * 1e3
             return Detection(pregrasps=[], timings_ms=timings)
+        support = estimate_support(points, valid, cfg, rng)
+        lap("support")
         w = intrinsics.width
         ref = cfg.normals.reference_width
         window = max(3, scaled_px(cfg.normals.window_px, w, ref, odd=True))
@@ -81,8 +83,10 @@ class PerceptionPipeline:
                                 cfg.segmentation.depth_floor, cfg.segmentation.max_segments,
                                 cfg.segmentation.duplicate_iou)
         lap("segmentation")
-        hyps = _suppress_duplicate_primitives(describe(surface, segments, intrinsics, cfg, rng,
-                                                       window))
+        hyps = describe(surface, segments, intrinsics, cfg, rng, window)
+        if support is not None:
+            hyps = [h for h in hyps if not _part_of_support(h.primitive, support, cfg)]
+        hyps = _suppress_duplicate_primitives(hyps)
         lap("fitting")
         up = T[:3, :3].T @ np.array([0.0, 0.0, 1.0])  # world up in the camera frame
         candidates: list[PreGrasp] = []
@@ -135,11 +139,26 @@ class PerceptionPipeline:
         world = [_to_world(p, T) for p in candidates]
         centroid = None
         if cfg.centroid.enabled:
-            centroid = centroid_from_points(points, valid, T, None, cfg, rng)
+            centroid = centroid_from_points(points, valid, T, support, cfg)
         lap("centroid")
         timings["total"] = (clock() - t_start) * 1e3
         return Detection(pregrasps=world, timings_ms=timings, centroid=centroid,
                          n_segments=len(segments), n_hypotheses=len(hyps), hypotheses=hyps)
+
+
+def _part_of_support(primitive, support: tuple[np.ndarray, float],
+                     config: PerceptionConfig) -> bool:
+    """A primitive that is the support surface itself (a box/disk face lying in the support
+    plane: a sliver of table cut off by a dropout band) or lies behind it."""
+    n, d = support
+    margin = config.centroid.plane_distance
+    if float(primitive.center @ n + d) < -margin:
+        return True  # behind the table (seen through nothing: a fit to noise)
+    normal = getattr(primitive, "normal", None)
+    if normal is None:
+        return False
+    return (abs(float(normal @ n)) > np.cos(np.radians(config.centroid.coplanar_angle_deg))
+            and abs(float(primitive.center @ n + d)) < margin)
 
 
 def _primitive_direction(p) -> np.ndarray | None:
