@@ -134,3 +134,26 @@ def test_success_rate_over_many_viewpoints():
                     passed += ok
                     total += 1
     assert passed >= 0.9 * total, f"{passed}/{total}"
+
+
+def test_strips_of_table_cut_off_by_dropouts_are_not_boxes():
+    from synthetic_depth import Sphere, camera_on_sphere, render_depth, table_scene
+    T = camera_on_sphere((0, 0, 0.04), 0.75, 45.0, 30.0)
+    depth = render_depth([table_scene(), Sphere((0, 0, 0.04), 0.04)], INTRINSICS, T,
+                         np.random.default_rng(3))
+    for r0, c0 in ((150, 20), (160, 250)):  # dropout frames isolate ~10 x 6 cm patches of table
+        depth[r0:r0 + 3, c0:c0 + 50] = 0.0
+        depth[r0 + 27:r0 + 30, c0:c0 + 50] = 0.0
+        depth[r0:r0 + 30, c0:c0 + 3] = 0.0
+        depth[r0:r0 + 30, c0 + 47:c0 + 50] = 0.0
+
+    def table_faces(cfg):
+        det = PerceptionPipeline(cfg).detect(depth, INTRINSICS, T)
+        return [p for p in det.pregrasps if p.strategy in ("box", "disk")
+                and abs(p.primitive.center[2]) < 0.01], det
+
+    faces, det = table_faces(PerceptionConfig())
+    assert faces == [] and det.pregrasps[0].strategy == "sphere"
+    # without a support plane (none may hold 100 % of the points) the strips are boxes
+    no_support = replace(PerceptionConfig(), {"centroid": {"min_support_fraction": 1.0}})
+    assert table_faces(no_support)[0]
