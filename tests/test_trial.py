@@ -161,6 +161,12 @@ def test_same_inputs_give_the_same_outcome_and_final_state():
                                                                b.sim_time)
     assert np.array_equal(scene_a.data.qpos, scene_b.data.qpos)
     assert np.array_equal(scene_a.data.qvel, scene_b.data.qvel)
+    # Scene.reset() restores the start: the same scene gives the same trial again
+    final = scene_a.data.qpos.copy()
+    scene_a.reset()
+    pose = hand_pose((X - 0.05, Y, TABLE_TOP_Z + 0.08), approach=(1, 0, 0), y_axis=(0, 0, 1))
+    again = run_grasp_trial(scene_a, pose, "cylindrical", config)
+    assert again.sim_time == a.sim_time and np.array_equal(scene_a.data.qpos, final)
 
 
 def test_a_blow_up_is_reported_as_sim_error():
