@@ -263,3 +263,29 @@ def test_yaml_preset_holds_the_defaults() -> None:
     assert from_yaml(SensorConfig, preset) == SensorConfig()
     with pytest.raises(ConfigError, match="noise_params.sigma_bse_m"):
         from_mapping(SensorConfig, {"noise_params": {"sigma_bse_m": 0.001}})
+
+
+def test_private_ray_model_matches_casting_in_the_scene_model() -> None:
+    """The sensor's own ray model (moved meshes, frustum culling, mesh silhouettes) gives what
+    ``mj_multiRay`` on the scene's model gives, pixel for pixel."""
+    from shapegrasp_env.sim.generator import generate_objects
+
+    objs = [(o, (0.12 * i - 0.15, 0.05 * (i % 2), 0.08), (0.9, 0.1, 0.3, 0.3)) for i, o in
+            enumerate(generate_objects(3, seed=2))]  # fmt: skip
+    ring = obj("ring", GeomSpec("cylinder", (0.05, 0.01), quat=(0.8, 0.6, 0, 0)))
+    objs.append((ring, (0.1, -0.15, 0.05), (1, 0, 0, 0)))
+    model, data = make_scene(objs, boxes=[([0.3, 0.3, 0.02], [0, 0, -0.02], [0, 0, 0])])
+    pose = look_at([0.35, -0.3, 0.6], [0, 0, 0.02])
+    sensor = DepthSensor(model, SensorConfig(coarse_stride=1, max_range=3.0), camera=None)
+    mine = sensor.render_ideal(data, pose)
+    rays = sensor.intrinsics.pixel_rays().reshape(-1, 3) @ pose[:3, :3].T
+    n = rays.shape[0]
+    gid, dist = np.zeros(n, dtype=np.int32), np.zeros(n)
+    mujoco.mj_multiRay(
+        model, data, pose[:3, 3].copy(), rays.ravel(), None, 1, -1, gid, dist, None, n, 10.0
+    )
+    ref = np.where((dist > 0) & (dist <= 3.0), dist, 0.0).reshape(240, 320)
+    meshes = np.flatnonzero(model.geom_type == mujoco.mjtGeom.mjGEOM_MESH)
+    assert np.isin(mine.geom_id, meshes).sum() > 2000  # the meshes are in view
+    np.testing.assert_array_equal(mine.geom_id, np.where(ref > 0, gid.reshape(240, 320), -1))
+    np.testing.assert_allclose(mine.depth, ref, atol=2e-6)

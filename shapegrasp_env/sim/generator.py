@@ -56,7 +56,7 @@ def _spow(x: np.ndarray, e: float) -> np.ndarray:
 
 
 def superquadric_vertices(
-    abc: np.ndarray, e1: float, e2: float, n_eta: int = 12, n_omega: int = 20
+    abc: np.ndarray, e1: float, e2: float, n_eta: int = 9, n_omega: int = 14
 ) -> np.ndarray:
     """Surface points of the superellipsoid with half axes ``abc`` and exponents ``e1, e2``."""
     eta = np.linspace(-math.pi / 2, math.pi / 2, n_eta)

@@ -48,6 +48,29 @@ _NEIGHBOURS = np.array([(dv, du) for dv in (-1, 0, 1) for du in (-1, 0, 1)]).T  
 _SIGNS = np.array([[(i >> k & 1) * 2 - 1 for k in range(3)] for i in range(8)], dtype=np.float64)
 
 
+def _convex_mesh_inradius(model: mujoco.MjModel, mesh_id: int) -> float:
+    """Distance from a mesh's vertex centroid to its nearest face plane if the mesh is
+    convex (every vertex on or behind every face plane), else 0."""
+    va, vn = model.mesh_vertadr[mesh_id], model.mesh_vertnum[mesh_id]
+    fa, fn = model.mesh_faceadr[mesh_id], model.mesh_facenum[mesh_id]
+    v = model.mesh_vert[va : va + vn].astype(np.float64)
+    f = model.mesh_face[fa : fa + fn]
+    n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    norm = np.linalg.norm(n, axis=1)
+    keep = norm > 1e-12
+    if not keep.any():
+        return 0.0
+    n = n[keep] / norm[keep, None]
+    c = v.mean(axis=0)
+    depth = np.einsum("ij,ij->i", n, v[f[keep, 0]] - c)  # centroid-to-plane, signed
+    n = n * np.where(depth < 0, -1.0, 1.0)[:, None]  # orient every face outward
+    depth = np.abs(depth)
+    beyond = (v - c) @ n.T - depth[None, :]  # > 0: a vertex in front of a face plane
+    if beyond.max() > 1e-6 * float(np.ptp(v, axis=0).max()):
+        return 0.0
+    return float(depth.min())
+
+
 @dataclass(frozen=True)
 class SensorConfig:
     """The depth sensor; defaults are the Asus Xtion Pro Live as the paper used it."""
@@ -151,11 +174,13 @@ class DepthSensor:
         gt = model.geom_type
         T = mujoco.mjtGeom
         # Interpolation is allowed across faces of these (equal normals at four grid corners
-        # imply one planar face for every convex primitive; meshes may be non-convex).
-        self._geom_interp = gt != int(T.mjGEOM_MESH)
-        self._geom_interp &= gt != int(T.mjGEOM_HFIELD)
+        # imply one planar face for every convex shape; non-convex meshes are excluded).
+        self._geom_interp = gt != int(T.mjGEOM_HFIELD)
         size = model.geom_size
         inradius = np.zeros(model.ngeom)  # radius of a ball inside the geom (0: unknown)
+        for i in np.flatnonzero(gt == int(T.mjGEOM_MESH)):
+            inradius[i] = _convex_mesh_inradius(model, int(model.geom_dataid[i]))
+            self._geom_interp[i] = inradius[i] > 0
         for kind, r in (
             (T.mjGEOM_SPHERE, size[:, 0]),
             (T.mjGEOM_CAPSULE, size[:, 0]),
@@ -168,37 +193,71 @@ class DepthSensor:
         self._cand_box = gt[self._candidates] == int(T.mjGEOM_BOX)
         self._cand_inradius = inradius[self._candidates]
         self._cand_slow = self._slow[self._candidates]
+        self._cand_mesh = gt[self._candidates] == int(T.mjGEOM_MESH)
 
     def _build_ray_model(self, model: mujoco.MjModel, seen: np.ndarray) -> None:
-        """A private model holding only the seen primitive geoms, as static world geoms.
+        """A private model holding only the geoms the sensor can see, as static world geoms.
 
-        ``mj_multiRay`` costs per ray a few ns for every geom of the model, seen or not; the
-        robot's visual geoms and the rest made that most of the sensor's time. Each frame
-        the geoms' world poses are copied from the scene's data into this model's data.
-        Meshes (and height fields) stay in the full model: rays that can reach them (inside
-        their image boxes) are cast there.
+        ``mj_multiRay`` costs per ray a few ns for every geom of the model, seen or not, and
+        much more for geoms near the camera; the robot's geoms made that most of the sensor's
+        time. Each frame the geoms' world poses are copied from the scene's data into this
+        model's data. Meshes are copied as compiled (in their mesh frame); MuJoCo may move a
+        mesh's frame again when compiling, so the offset it applies is undone per geom
+        (``_ray_offset``). Height fields and SDFs stay in the full model: rays that can
+        reach them (inside their image boxes) are cast there.
         """
         T = mujoco.mjtGeom
-        prim = {int(t) for t in (T.mjGEOM_PLANE, T.mjGEOM_SPHERE, T.mjGEOM_CAPSULE,
-                                 T.mjGEOM_ELLIPSOID, T.mjGEOM_CYLINDER, T.mjGEOM_BOX)}  # fmt: skip
-        fast = seen & np.isin(model.geom_type, list(prim))
+        kinds = {int(t) for t in (T.mjGEOM_PLANE, T.mjGEOM_SPHERE, T.mjGEOM_CAPSULE,
+                                  T.mjGEOM_ELLIPSOID, T.mjGEOM_CYLINDER, T.mjGEOM_BOX,
+                                  T.mjGEOM_MESH)}  # fmt: skip
+        fast = seen & np.isin(model.geom_type, list(kinds))
         self._fast_ids = np.flatnonzero(fast)
         self._slow = seen & ~fast
         spec = mujoco.MjSpec()
         for i in self._fast_ids:
-            spec.worldbody.add_geom(
-                type=mujoco.mjtGeom(int(model.geom_type[i])),
-                size=[float(v) for v in model.geom_size[i]],
-                contype=0, conaffinity=0, group=0,
-            )  # fmt: skip
+            kw = dict(
+                contype=0, conaffinity=0, group=0, type=mujoco.mjtGeom(int(model.geom_type[i]))
+            )
+            if model.geom_type[i] == int(T.mjGEOM_MESH):
+                mid = int(model.geom_dataid[i])
+                va, vn = model.mesh_vertadr[mid], model.mesh_vertnum[mid]
+                fa, fn = model.mesh_faceadr[mid], model.mesh_facenum[mid]
+                mesh = spec.add_mesh(name=f"m{i}")
+                mesh.uservert = model.mesh_vert[va : va + vn].ravel().tolist()
+                mesh.userface = model.mesh_face[fa : fa + fn].ravel().tolist()
+                kw["meshname"] = f"m{i}"
+            else:
+                kw["size"] = [float(v) for v in model.geom_size[i]]
+            spec.worldbody.add_geom(**kw)
         if self._fast_ids.size == 0:  # an empty model still compiles; rays then hit nothing
             spec.worldbody.add_site()
         self._ray_model = spec.compile()
+        rm = self._ray_model
+        # Frame the ray model's geom uses, relative to the frame of the scene's geom.
+        self._ray_offset_R = np.zeros((self._fast_ids.size, 3, 3))
+        for j in range(self._fast_ids.size):
+            mujoco.mju_quat2Mat(self._ray_offset_R[j].reshape(9), rm.geom_quat[j])
+        self._ray_offset_t = rm.geom_pos[: self._fast_ids.size].copy()
+        self._ray_moved = np.flatnonzero(
+            (np.abs(self._ray_offset_t).max(1) > 0) | (np.abs(rm.geom_quat[:, 1:]).max(1) > 0)
+        ) if self._fast_ids.size else np.zeros(0, dtype=int)  # fmt: skip
         self._ray_index = np.full(model.ngeom, -1)
         self._ray_index[self._fast_ids] = np.arange(self._fast_ids.size)
         self._ray_planes = np.flatnonzero(model.geom_type[self._fast_ids] == int(T.mjGEOM_PLANE))
-        self._ray_data = mujoco.MjData(self._ray_model)
+        self._ray_data = mujoco.MjData(rm)
         self._ray_geomgroup = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)
+        self._mesh_verts: dict[int, np.ndarray] = {}
+        self._mesh_geomgroup = np.array([1, 0, 1, 0, 0, 0], dtype=np.uint8)
+
+    def _sync_ray_model(self, data: mujoco.MjData) -> None:
+        """Copy the seen geoms' world poses into the ray model's data."""
+        rd = self._ray_data
+        rd.geom_xpos[:] = data.geom_xpos[self._fast_ids]
+        rd.geom_xmat[:] = data.geom_xmat[self._fast_ids]
+        for j in self._ray_moved:
+            R = data.geom_xmat[self._fast_ids[j]].reshape(3, 3)
+            rd.geom_xpos[j] = data.geom_xpos[self._fast_ids[j]] + R @ self._ray_offset_t[j]
+            rd.geom_xmat[j] = (R @ self._ray_offset_R[j]).ravel()
 
     def _prepare_pixels(self) -> None:
         cfg, k = self.config, self.intrinsics
@@ -286,11 +345,12 @@ class DepthSensor:
         cfg = self.config
         R, p = world_T_camera[:3, :3], np.ascontiguousarray(world_T_camera[:3, 3])
         n = cfg.width * cfg.height
+        self._sync_ray_model(data)
         # Rays are cast at z-depth up to max_range; the image corner's ray is the longest.
         cutoff = cfg.max_range * float(np.linalg.norm(self._rays[0]))
         if not self._interp:
-            slow_mask = self._thin_geoms(data, p, R)[2]
-            dist, gid, nrm = self._cast(data, p, R, np.arange(n), cutoff, slow_mask)
+            _, _, slow_mask, mesh_mask = self._thin_geoms(data, p, R)
+            dist, gid, nrm = self._cast(data, p, R, np.arange(n), cutoff, slow_mask, mesh_mask)
             nrm = tuple(np.ascontiguousarray(c, dtype=np.float32) for c in (nrm @ R).T)
             cast = n
         else:
@@ -305,8 +365,8 @@ class DepthSensor:
 
     def _coarse_to_fine(self, data, p, R, cutoff):
         corners = self._corner_pix
-        rects, corners_uv, slow_mask = self._thin_geoms(data, p, R)
-        cd, cg, cn = self._cast(data, p, R, corners, cutoff, slow_mask)
+        rects, corners_uv, slow_mask, mesh_mask = self._thin_geoms(data, p, R)
+        cd, cg, cn = self._cast(data, p, R, corners, cutoff, slow_mask, mesh_mask)
         hc, wc = self._hc, self._wc
         g = cg.reshape(hc, wc)
         key = (cn @ _NORMAL_KEY).reshape(hc, wc)  # equal normals <=> equal keys (generic key)
@@ -328,7 +388,7 @@ class DepthSensor:
         self._mark_rects(uniform, rects)
         need = self._tile_pix[~uniform.ravel()].ravel()
         need = need[need >= 0]  # (a few repeats in padded border tiles are harmless)
-        nd, ng, nn = self._cast(data, p, R, need, cutoff, slow_mask)
+        nd, ng, nn = self._cast(data, p, R, need, cutoff, slow_mask, mesh_mask)
 
         # Interpolate inverse depth everywhere (separably), then overwrite what was cast.
         f32 = np.float32
@@ -355,11 +415,12 @@ class DepthSensor:
             nrm.append(col)
         return dist, gid, nrm, corners.size + need.size
 
-    def _cast(self, data, p, R, pix, cutoff, slow_mask=None):
+    def _cast(self, data, p, R, pix, cutoff, slow_mask=None, mesh_mask=None):
         """Cast the rays of pixels ``pix``; return z-depth (-1 = none), geom ids, world normals.
 
-        Rays go to the private primitive-only model, except those of pixels in ``slow_mask``
-        (where a mesh may be), which go to the full model.
+        Rays go to the private ray model (meshes seen only by pixels in ``mesh_mask``),
+        except those of pixels in ``slow_mask`` (height fields, SDFs), which go to the full
+        model.
         """
         d = np.empty(pix.size)
         g = np.empty(pix.size, dtype=np.int32)
@@ -388,20 +449,33 @@ class DepthSensor:
             vec = np.ascontiguousarray(vec[fast])
         else:
             fast = None
-        rd = self._ray_data
-        rd.geom_xpos[:] = data.geom_xpos[self._fast_ids]
-        rd.geom_xmat[:] = data.geom_xmat[self._fast_ids]
         nf = vec.shape[0]
         d1, g1, n1 = np.empty(nf), np.empty(nf, dtype=np.int32), np.empty((nf, 3))
-        mujoco.mj_multiRay(
-            self._ray_model, rd, p, vec.ravel(), self._ray_geomgroup, 1, -1,
-            g1, d1, n1.ravel(), nf, cutoff,
-        )  # fmt: skip
+        if mesh_mask is None:
+            self._ray(p, vec, self._ray_geomgroup, g1, d1, n1, cutoff)
+        else:
+            in_mesh = mesh_mask[pix if fast is None else pix[fast]]
+            for sel, groups in ((~in_mesh, self._ray_geomgroup), (in_mesh, self._mesh_geomgroup)):
+                idx = np.flatnonzero(sel)
+                if idx.size:
+                    gg, dd, nn = (
+                        np.empty(idx.size, dtype=np.int32),
+                        np.empty(idx.size),
+                        np.empty((idx.size, 3)),
+                    )
+                    self._ray(p, np.ascontiguousarray(vec[idx]), groups, gg, dd, nn, cutoff)
+                    g1[idx], d1[idx], n1[idx] = gg, dd, nn
         g1 = np.where(g1 >= 0, self._fast_ids[np.maximum(g1, 0)], -1).astype(np.int32)
         if fast is None:
             return d1, g1, n1
         d[fast], g[fast], nrm[fast] = d1, g1, n1
         return d, g, nrm
+
+    def _ray(self, p, vec, groups, g, d, nrm, cutoff) -> None:
+        mujoco.mj_multiRay(
+            self._ray_model, self._ray_data, p, vec.ravel(), groups, 1, -1,
+            g, d, nrm.ravel(), vec.shape[0], cutoff,
+        )  # fmt: skip
 
     def _mark_rects(self, uniform: np.ndarray, rects) -> None:
         """Tiles touching the given [u0, u1) x [v0, v1) pixel boxes are not uniform."""
@@ -420,7 +494,7 @@ class DepthSensor:
         geoms = self._candidates
         if geoms.size == 0:
             self._ray_model.geom_group[:] = 0
-            return [], np.zeros((2, 0)), None
+            return [], np.zeros((2, 0)), None, None
         m, k, cfg = self.model, self.intrinsics, self.config
         aabb = m.geom_aabb[geoms]
         local = aabb[:, None, :3] + aabb[:, None, 3:] * _SIGNS[None]  # (G, 8, 3)
@@ -455,8 +529,8 @@ class DepthSensor:
         w_round = 2.0 * self._cand_inradius * min(k.fx, k.fy) / np.maximum(z_far, _NEAR_CLIP_M)
         width = np.where(self._cand_box, w_box, w_round)
         thin = on_image & (width < 2.0 * cfg.coarse_stride + 1.0)
-        out, slow = [], []
-        for i in np.flatnonzero(thin | (on_image & self._cand_slow)):
+        out, slow, meshes = [], [], []
+        for i in np.flatnonzero(thin | (on_image & (self._cand_slow | self._cand_mesh))):
             u0 = int(max(np.floor(u_lo[i]) - 1, 0))
             u1 = int(min(np.ceil(u_hi[i]) + 2, cfg.width))
             v0 = int(max(np.floor(v_lo[i]) - 1, 0))
@@ -466,6 +540,8 @@ class DepthSensor:
                     out.append((u0, u1, v0, v1))
                 if self._cand_slow[i]:
                     slow.append((u0, u1, v0, v1))
+                if self._cand_mesh[i]:
+                    meshes.append((int(geoms[i]), (u0, u1, v0, v1)))
         # Only geoms in the view frustum stay in the ray model's group 0 this frame: geoms
         # beside or behind the camera would otherwise be tested by every ray (the wrist's
         # links subtend large angles from the camera, defeating MuJoCo's angular culling).
@@ -474,14 +550,61 @@ class DepthSensor:
         near = (z > 0).any(1) & ~valid.any(1)  # within the clip distance: keep, conservatively
         vis = self._ray_index[geoms[on_image | near]]
         groups[vis[vis >= 0]] = 0
+        # Meshes go to group 2, which only rays inside their image boxes see: MuJoCo's angular
+        # culling fails for objects near the viewing direction's pole (top views), and every
+        # ray would test every triangle.
+        mesh_vis = self._ray_index[geoms[(on_image | near) & self._cand_mesh]]
+        groups[mesh_vis[mesh_vis >= 0]] = 2
         self._ray_model.geom_group[:] = groups
-        slow_mask = None
-        if slow:
-            slow_mask = np.zeros((cfg.height, cfg.width), dtype=bool)
-            for u0, u1, v0, v1 in slow:
-                slow_mask[v0:v1, u0:u1] = True
-            slow_mask = slow_mask.ravel()
+        slow_mask = self._pixel_mask(slow)
+        mesh_mask = self._silhouette_mask(data, p, R, meshes)
+        if (near & self._cand_mesh).any():  # a mesh right at the lens: every ray may hit it
+            mesh_mask = np.ones(cfg.width * cfg.height, dtype=bool)
         box_corner = valid[:, :8] & self._cand_box[:, None]
         uc, vc = u[:, :8][box_corner], v[:, :8][box_corner]
         inside = (uc >= 0) & (uc < cfg.width) & (vc >= 0) & (vc < cfg.height)
-        return out, np.stack([uc[inside], vc[inside]]), slow_mask
+        return out, np.stack([uc[inside], vc[inside]]), slow_mask, mesh_mask
+
+    def _silhouette_mask(self, data, p, R, meshes):
+        """Flat pixel mask of where the given meshes [(geom, image box)] may be seen: the
+        convex hull of their projected vertices (1.5 px margin) within the box, or the box
+        when a vertex is behind the near clip distance. None if no mesh is in view."""
+        if not meshes:
+            return None
+        from scipy.spatial import ConvexHull, QhullError
+
+        cfg, k = self.config, self.intrinsics
+        mask = np.zeros((cfg.height, cfg.width), dtype=bool)
+        for gi, (u0, u1, v0, v1) in meshes:
+            verts = self._mesh_verts.get(gi)
+            if verts is None:
+                mid = int(self.model.geom_dataid[gi])
+                va, vn = self.model.mesh_vertadr[mid], self.model.mesh_vertnum[mid]
+                verts = self._mesh_verts[gi] = self.model.mesh_vert[va : va + vn].astype(np.float64)
+            Rg = data.geom_xmat[gi].reshape(3, 3)
+            cam = (data.geom_xpos[gi] + verts @ Rg.T - p) @ R
+            if cam[:, 2].min() < _NEAR_CLIP_M:
+                mask[v0:v1, u0:u1] = True
+                continue
+            uv = np.column_stack(
+                [k.fx * cam[:, 0] / cam[:, 2] + k.cx, k.fy * cam[:, 1] / cam[:, 2] + k.cy]
+            )
+            try:
+                eq = ConvexHull(uv).equations  # a u + b v + c <= 0 inside, (a, b) unit
+            except QhullError:  # degenerate projection (seen edge-on): use the box
+                mask[v0:v1, u0:u1] = True
+                continue
+            uu, vv = np.meshgrid(np.arange(u0, u1), np.arange(v0, v1))
+            inside = (uu[..., None] * eq[:, 0] + vv[..., None] * eq[:, 1] + eq[:, 2] <= 1.5).all(-1)
+            mask[v0:v1, u0:u1] |= inside
+        return mask.ravel()
+
+    def _pixel_mask(self, rects):
+        """Flat pixel mask of the union of [u0, u1) x [v0, v1) boxes, or None if none."""
+        if not rects:
+            return None
+        cfg = self.config
+        mask = np.zeros((cfg.height, cfg.width), dtype=bool)
+        for u0, u1, v0, v1 in rects:
+            mask[v0:v1, u0:u1] = True
+        return mask.ravel()
