@@ -123,7 +123,6 @@ class HandController:
             kp = float(model.actuator_gainprm[act, 0])
             return config.stall_margin * float(model.actuator_forcerange[act, 1]) / kp
 
-        self._inner_stall_lag = stall_lag(f1.inner_act)
         self._outer_stall_lag = stall_lag(f1.outer_act)
         self._inner_motor_max = float(model.actuator_actrange[f1.inner_act, 1])
         self.spread_target = float(data.qpos[self.spread_qadr])
