@@ -44,6 +44,12 @@ TABLE_OBJECTS: tuple[str, ...] = (
     "toothpaste_box", "wooden_cube", "tape_roll_flat", "plate", "toy_disk", "wizard_figurine",
     "rubber_duck", "toy_car", "water_bottle_lying",
 )
+# C: small and medium objects, five of which fit around the object site (the paper's Fig. 10
+# scene: a few household objects, a bottle among them).
+CLUTTER_POOL: tuple[str, ...] = (
+    "tennis_ball", "apple", "orange", "soda_can", "glue_stick", "tea_box", "wooden_cube",
+    "sponge", "rubber_duck", "toy_car", "paper_cup", "toy_brick", "water_bottle",
+)
 ORIENTATIONS = 5  # paper, A: "Each object was placed 5 times in different orientations"
 VIEWPOINTS = 5  # paper, B: "observed from five different viewpoints" (Fig. 7)
 CLUTTER_OBJECTS = 5  # paper, C: "an example with five objects"
@@ -163,7 +169,7 @@ def experiment_c(opts: ReproduceOptions) -> dict[str, Any]:
     n_objects = 3 if opts.quick else CLUTTER_OBJECTS
     folder = opts.out / "C_clutter"
     run = RunSpec("clutter", "descriptor",
-                  opts.env_kwargs(objects=TABLE_OBJECTS, clutter_objects=n_objects,
+                  opts.env_kwargs(objects=CLUTTER_POOL, clutter_objects=n_objects,
                                   max_attempts=n_objects, placement="upright"),
                   threshold=opts.threshold)
     specs = [EpisodeSpec(i, opts.seed + i) for i in range(episodes)]
@@ -171,9 +177,11 @@ def experiment_c(opts: ReproduceOptions) -> dict[str, Any]:
     cleared = [r.get("successes", 0) for r in records if "error" not in r]
     lines = [
         "# Experiment C: clutter (successive decisions)", "",
-        f"{episodes} seeded scenes of {n_objects} objects drawn from the table set (seeds "
+        f"{episodes} seeded scenes of {n_objects} objects drawn from `CLUTTER_POOL` (seeds "
         f"{opts.seed}..{opts.seed + episodes - 1}); the descriptor policy decides again after "
-        f"every grasp, at most {n_objects} grasp attempts per scene.", "",
+        f"every grasp, at most {n_objects} grasp attempts per scene. Scenes the env could not "
+        f"place without overlap: {results['errors']} (not counted; "
+        f"{'; '.join(results['error_messages']) or 'none'}).", "",
         "| scenes | objects cleared | all cleared | grasp attempts | success per attempt | "
         "95 % Wilson |", "|---|---|---|---|---|---|",
         f"| {results['episodes']} | {sum(cleared)} / {n_objects * len(cleared)} | "
