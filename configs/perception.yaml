@@ -39,9 +39,11 @@ segmentation:
 ransac:
   # seeds the generator when detect() is not given one
   seed: 0
-  # hypotheses per segment and model, evaluated as one batch: with >= 50 % inliers the chance that
-  # no all-inlier pair is drawn is 0.75^32 = 1e-4
+  # sphere/cylinder hypotheses (point pairs) per segment, evaluated as one batch: with >= 50 %
+  # inliers the chance that no all-inlier pair is drawn is 0.75^32 = 1e-4
   iterations: 32
+  # one-point plane hypotheses: 0.5^16 = 2e-5
+  plane_iterations: 16
   # m; deliberately large (paper): hand adaptation absorbs it
   inlier_distance: 0.008
   # normal vs. model normal; rejects points of other surfaces
@@ -58,6 +60,10 @@ ransac:
   # curved models): ratio of robust costs at which the evidence factor is 0 and 1.
   evidence_ratio_none: 0.85
   evidence_ratio_full: 0.5
+  # the same for cylinder vs sphere: sphere cost / cylinder cost at which the cylinder's evidence
+  # is 0 and 1 (the cylinder has one parameter more, so it must win clearly)
+  cylinder_sphere_ratio_none: 1.0
+  cylinder_sphere_ratio_full: 1.5
   # a segment a plane explains this well (inlier share, RMS residual as a fraction of
   # inlier_distance: 2.8 mm, ~ the noise at 1 m) is flat: no sphere/cylinder is fitted
   flat_inlier_ratio: 0.95

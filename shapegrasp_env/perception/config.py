@@ -62,9 +62,10 @@ class RansacConfig:
     """Vectorized RANSAC shared by all descriptors."""
 
     seed: int = 0  # seeds the generator when detect() is not given one
-    # hypotheses per segment and model, evaluated as one batch: with >= 50 % inliers the
-    # chance that no all-inlier pair is drawn is 0.75^32 = 1e-4
+    # sphere/cylinder hypotheses (point pairs) per segment, evaluated as one batch: with
+    # >= 50 % inliers the chance that no all-inlier pair is drawn is 0.75^32 = 1e-4
     iterations: int = 32
+    plane_iterations: int = 16  # one-point plane hypotheses: 0.5^16 = 2e-5
     inlier_distance: float = 0.008  # m; deliberately large (paper): hand adaptation absorbs it
     inlier_angle_deg: float = 25.0  # normal vs. model normal; rejects points of other surfaces
     min_inlier_ratio: float = 0.4  # below this the model is not a hypothesis at all
@@ -78,6 +79,10 @@ class RansacConfig:
     # than curved models): ratio of robust costs at which the evidence factor is 0 and 1.
     evidence_ratio_none: float = 0.85
     evidence_ratio_full: float = 0.5
+    # the same for cylinder vs sphere: sphere cost / cylinder cost at which the cylinder's
+    # evidence is 0 and 1 (the cylinder has one parameter more, so it must win clearly)
+    cylinder_sphere_ratio_none: float = 1.0
+    cylinder_sphere_ratio_full: float = 1.5
     # a segment a plane explains this well (inlier share, RMS residual as a fraction of
     # inlier_distance: 2.8 mm, ~ the noise at 1 m) is flat: no sphere/cylinder is fitted
     flat_inlier_ratio: float = 0.95
@@ -260,6 +265,7 @@ def _check(c: PerceptionConfig) -> None:
              f"segmentation.threshold_sets[{i}]", "thresholds must be positive, angle < 90 deg")
     need(c.segmentation.max_points >= 10, "segmentation.max_points", "must be >= 10")
     need(c.ransac.iterations >= 1, "ransac.iterations", "must be >= 1")
+    need(c.ransac.plane_iterations >= 1, "ransac.plane_iterations", "must be >= 1")
     need(c.ransac.inlier_distance > 0, "ransac.inlier_distance", "must be > 0")
     need(0.0 < c.ransac.evidence_ratio_full < c.ransac.evidence_ratio_none <= 1.0,
          "ransac.evidence_ratio_full", "need 0 < evidence_ratio_full < evidence_ratio_none <= 1")

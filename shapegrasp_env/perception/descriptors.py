@@ -79,7 +79,7 @@ def describe(surface: SurfaceImage, segments: list[Segment], intrinsics: CameraI
 
     rc = config.ransac
     tau, cos_t = rc.inlier_distance, float(np.cos(np.radians(rc.inlier_angle_deg)))
-    pla = fit_planes(P, N, rng, rc.iterations, tau, cos_t)
+    pla = fit_planes(P, N, rng, rc.plane_iterations, tau, cos_t)
     # segments a plane explains within the noise need no curved model (saves ~half the fits)
     flat = (pla.ok & (pla.inlier_ratio >= rc.flat_inlier_ratio)
             & (np.sqrt(pla.cost) < rc.flat_rms_fraction * tau))
@@ -104,6 +104,11 @@ def describe(surface: SurfaceImage, segments: list[Segment], intrinsics: CameraI
     def curved_evidence(cost: np.ndarray) -> np.ndarray:
         return _ramp(cost / np.maximum(plane_cost, 1e-18), zero, one)
 
+    # a cylinder (5 parameters) must also explain the points clearly better than a sphere
+    # (4): a ball's band fits a short cylinder within the large inlier threshold
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.where(np.isfinite(sph_cost), sph_cost / np.maximum(cyl_cost, 1e-18), np.inf)
+    cyl_vs_sphere = _ramp(ratio, rc.cylinder_sphere_ratio_none, rc.cylinder_sphere_ratio_full)
     plane_evidence = _ramp(np.where(np.isfinite(curved_cost), curved_cost, plane_cost)
                            / np.maximum(plane_cost, 1e-18), one, zero)
     f2 = intrinsics.fx * intrinsics.fy
@@ -136,7 +141,7 @@ def describe(surface: SurfaceImage, segments: list[Segment], intrinsics: CameraI
             if (cc.min_radius <= r <= cc.max_radius and cc.min_height <= h <= cc.max_height
                     and c[2] > 0 and sin_a >= np.sin(np.radians(cc.min_view_angle_deg))):
                 expected = 2 * r * h * sin_a * f2 / (c[2] * c[2])  # side's image area (px)
-                q = quality(cyl, n_px / expected, 1.0, float(curved_evidence(cyl_cost)[i]))
+                q = quality(cyl, n_px / expected, 1.0, float(curved_evidence(cyl_cost)[i] * cyl_vs_sphere[i]))
                 out.append(Hypothesis(CylinderPrimitive(center=c.copy(), axis=u.copy(), radius=r,
                                                         height=h), q, seg))
         planar_base = pla.inlier_ratio[i] * plane_evidence[i]
