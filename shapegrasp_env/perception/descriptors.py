@@ -141,7 +141,8 @@ def describe(surface: SurfaceImage, segments: list[Segment], intrinsics: CameraI
             if (cc.min_radius <= r <= cc.max_radius and cc.min_height <= h <= cc.max_height
                     and c[2] > 0 and sin_a >= np.sin(np.radians(cc.min_view_angle_deg))):
                 expected = 2 * r * h * sin_a * f2 / (c[2] * c[2])  # side's image area (px)
-                q = quality(cyl, n_px / expected, 1.0, float(curved_evidence(cyl_cost)[i] * cyl_vs_sphere[i]))
+                ev = float(curved_evidence(cyl_cost)[i] * cyl_vs_sphere[i])
+                q = quality(cyl, n_px / expected, 1.0, ev)
                 out.append(Hypothesis(CylinderPrimitive(center=c.copy(), axis=u.copy(), radius=r,
                                                         height=h), q, seg))
         planar_base = pla.inlier_ratio[i] * plane_evidence[i]
