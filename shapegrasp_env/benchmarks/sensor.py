@@ -18,6 +18,10 @@ from shapegrasp_env.sim.sensor import DepthSensor, SensorConfig
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--object", default="soda_can", help="named object on the table")
+    parser.add_argument(
+        "--generated", type=int, default=None, metavar="SEED",
+        help="use generated object 0 of this seed instead (a superquadric mesh)",
+    )  # fmt: skip
     parser.add_argument("--frames", type=int, default=40, help="frames per viewpoint")
     parser.add_argument("--config", default=None, help="sensor YAML preset (configs/sensor.yaml)")
     parser.add_argument("--seed", type=int, default=0)
@@ -33,7 +37,12 @@ def run(args: argparse.Namespace) -> dict:
         raise ValueError(f"--frames must be >= 1, got {args.frames}")
     config = from_yaml(SensorConfig, args.config) if args.config else SensorConfig()
     rng = np.random.default_rng(args.seed)
-    obj = get_object(args.object)
+    if args.generated is not None:
+        from shapegrasp_env.sim.generator import generate_object
+
+        obj = generate_object(args.generated, 0)
+    else:
+        obj = get_object(args.object)
     pos, quat = sample_pose(obj, rng, scenes.TABLE_TOP_Z, scenes.OBJECT_SITE_XY, mode="upright")
     scene = scenes.build_scene("table", [scenes.PlacedObject(obj, tuple(pos), tuple(quat))])
     settle(scene.model, scene.data, scene.object_bodies)
