@@ -2,7 +2,8 @@
 
 The arm takes each of the paper's five viewpoints of one object on the table (after it has
 settled), and ``--frames`` frames are captured at each; the result is the mean wall time of
-one ``DepthSensor.capture`` (ray casting + noise), single thread.
+one ``DepthSensor.capture`` (ray casting + noise), single thread; ``cpu_ms_per_frame`` is the
+thread's CPU time, less sensitive to other processes on a shared machine.
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ def run(args: argparse.Namespace) -> dict:
     settle(scene.model, scene.data, scene.object_bodies)
     sensor = DepthSensor(scene.model, config)
 
-    capture_s, ideal_s, rays, views = [], [], [], 0
+    capture_s, cpu_s, ideal_s, rays, views = [], [], [], [], 0
     for pose in paper_viewpoints(scene.object_pos(scene.object_bodies[0])):
         try:
             frame = observe_from(scene, sensor, pose, rng)
@@ -57,9 +58,10 @@ def run(args: argparse.Namespace) -> dict:
         views += 1
         sensor.capture(scene.data, rng)  # warm caches
         for _ in range(args.frames):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             sensor.capture(scene.data, rng)
             capture_s.append(time.perf_counter() - t0)
+            cpu_s.append(time.thread_time() - c0)
         for _ in range(max(1, args.frames // 4)):
             t0 = time.perf_counter()
             ideal = sensor.render_ideal(scene.data, frame.world_T_camera)
@@ -76,6 +78,7 @@ def run(args: argparse.Namespace) -> dict:
         "ms_raycast": round(ms_ideal, 3),
         "ms_noise": round(ms - ms_ideal, 3),
         "ms_per_frame_median": round(1000.0 * float(np.median(capture_s)), 3),
+        "cpu_ms_per_frame": round(1000.0 * float(np.mean(cpu_s)), 3),
         "ms_per_frame_p90": round(1000.0 * float(np.percentile(capture_s, 90)), 3),
         "rays_per_frame": int(np.mean(rays)),
         "viewpoints": views,
