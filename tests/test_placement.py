@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from shapegrasp_env.sim import scene as scenes
-from shapegrasp_env.sim.objects import get_object, lowest_point, quat_to_mat
+from shapegrasp_env.sim.objects import get_object, lowest_point, named_objects, quat_to_mat
 from shapegrasp_env.sim.placement import POSE_MODES, SettleError, sample_pose, settle
 
 
@@ -81,3 +81,18 @@ def test_settle_raises_when_objects_keep_moving() -> None:
         settle(scene.model, scene.data, [body], max_time_s=0.3)
     with pytest.raises(ValueError, match="no body named"):
         settle(scene.model, scene.data, ["nope"])
+
+
+@pytest.mark.parametrize("name", sorted(named_objects()))
+def test_every_named_object_settles_upright_in_the_table_scene(name: str) -> None:
+    obj = get_object(name)
+    pos, quat = sample_pose(
+        obj, np.random.default_rng(1), scenes.TABLE_TOP_Z, scenes.OBJECT_SITE_XY
+    )
+    scene = scenes.build_scene("table", [scenes.PlacedObject(obj, tuple(pos), tuple(quat))])
+    settle(scene.model, scene.data, scene.object_bodies)
+    assert not np.any(scene.data.warning.number)
+    R = scene.data.xmat[scene.model.body(scene.object_bodies[0]).id].reshape(3, 3)
+    assert R[2, 2] > math.cos(math.radians(10)), f"{name} toppled"
+    rest = scene.object_pos(scene.object_bodies[0])
+    assert np.linalg.norm(rest[:2] - np.asarray(scenes.OBJECT_SITE_XY)) < 0.03
