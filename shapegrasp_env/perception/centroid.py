@@ -54,7 +54,8 @@ def estimate_support(points: np.ndarray, valid: np.ndarray, config: PerceptionCo
     """The dominant plane of a point image (camera frame, camera side positive), or None
     when no plane holds ``centroid.min_support_fraction`` of a sample of the points."""
     cc = config.centroid
-    flat = points[valid]
+    step = max(1, points.shape[1] // 160)  # a strided view first: cheap at any resolution
+    flat = points[::step, ::step][valid[::step, ::step]]
     if len(flat) < 3:
         return None
     sample = flat[rng.integers(0, len(flat), size=min(len(flat), cc.sample_points))]
