@@ -127,3 +127,36 @@ def test_decompose_keeps_the_hole_of_a_ring(tmp_path: Path) -> None:
     assert graspable_size(parts).max_extent == pytest.approx(
         graspable_size(obj).max_extent, abs=0.01
     )
+
+
+EXAMPLE = (
+    Path(__file__).resolve().parent.parent / "shapegrasp_env" / "assets" / "objects" / "example"
+)
+
+
+def test_shipped_example_pear_loads() -> None:
+    pear = load_mesh_object(EXAMPLE / "pear.obj")
+    size = graspable_size(pear)
+    assert 0.06 < size.min_width < 0.08 and size.max_extent == pytest.approx(0.112, abs=0.002)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(importlib.util.find_spec("coacd") is None, reason="coacd not installed")
+def test_shipped_example_folder_keeps_the_bowls_cavity() -> None:
+    objs = {o.name: o for o in load_objects_dir(EXAMPLE)}
+    bowl = objs["bowl_mm"]
+    assert graspable_size(bowl).max_extent == pytest.approx(0.13, abs=0.005)  # scaled from mm
+    spec = mujoco.MjSpec()
+    add_object(spec, bowl, (0, 0, 0))
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    geomid = np.array([-1], dtype=np.int32)
+    top = 0.5
+    d = mujoco.mj_ray(
+        model, data, np.array([0, 0, top]), np.array([0, 0, -1.0]), None, 1, -1, geomid
+    )
+    rim = mujoco.mj_ray(
+        model, data, np.array([0.062, 0, top]), np.array([0, 0, -1.0]), None, 1, -1, geomid
+    )
+    assert d - rim > 0.03  # down the axis the ray reaches the inner bottom, 44 mm below the rim
