@@ -42,6 +42,16 @@ def _normalize(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return v / np.maximum(n, _EPS)[..., None], n
 
 
+def _gram(A: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """(S, k, k) weighted normal matrices sum_m w A_m A_m^T of (S, M, k) rows."""
+    return np.matmul((A * w[..., None]).transpose(0, 2, 1), A)
+
+
+def _rhs(A: np.ndarray, y: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """(S, k) weighted right-hand sides sum_m w y_m A_m."""
+    return np.matmul((y * w)[:, None, :], A)[:, 0]
+
+
 def _score(res: np.ndarray, cos_n: np.ndarray, tau: float, cos_t: float):
     """Inlier mask and truncated squared residual (normals disagreeing count as tau)."""
     good = (res < tau) & (cos_n > cos_t)
@@ -98,8 +108,8 @@ def fit_spheres(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iteratio
     A = np.concatenate([2 * P, np.ones((S, M, 1))], axis=2)
     y = _dot(P, P)
     w = mask.astype(float)
-    AtA = np.einsum("smi,smj,sm->sij", A, A, w) + 1e-12 * np.eye(4)
-    Aty = np.einsum("smi,sm,sm->si", A, y, w)
+    AtA = _gram(A, w) + 1e-12 * np.eye(4)
+    Aty = _rhs(A, y, w)
     enough = mask.sum(axis=1) >= 8
     sol = np.linalg.solve(np.where(enough[:, None, None], AtA, np.eye(4)), Aty[..., None])[..., 0]
     c_ref = sol[:, :3]
@@ -113,8 +123,8 @@ def fit_spheres(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iteratio
         dist = np.maximum(np.sqrt(_dot(v, v)), _EPS)
         f = dist - r_fin[:, None]
         J = np.concatenate([-v / dist[..., None], -np.ones((S, M, 1))], axis=2)
-        JtJ = np.einsum("smi,smj,sm->sij", J, J, w) + 1e-9 * np.eye(4)
-        Jtf = np.einsum("smi,sm,sm->si", J, f, w)
+        JtJ = _gram(J, w) + 1e-9 * np.eye(4)
+        Jtf = _rhs(J, f, w)
         step = np.linalg.solve(JtJ, -Jtf[..., None])[..., 0]
         step = np.where(enough[:, None], step, 0.0)
         c_fin = c_fin + step[:, :3]
@@ -167,7 +177,7 @@ def fit_cylinders(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iterat
     w = mask.astype(float)
     enough = mask.sum(axis=1) >= 8
     # axis: the direction the inlier normals are most orthogonal to
-    scatter = np.einsum("smi,smj,sm->sij", N, N, w)
+    scatter = _gram(N, w)
     _, vecs = np.linalg.eigh(scatter + 1e-12 * np.eye(3))
     u_ref = vecs[:, :, 0]
     u_ref *= np.where(_dot(u_ref, u_b) < 0, -1.0, 1.0)[:, None]
@@ -180,8 +190,8 @@ def fit_cylinders(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iterat
     x, y = _dot(v, e1[:, None]), _dot(v, e2[:, None])
     A = np.stack([2 * x, 2 * y, np.ones_like(x)], axis=2)
     rhs = x * x + y * y
-    AtA = np.einsum("smi,smj,sm->sij", A, A, w) + 1e-12 * np.eye(3)
-    Atb = np.einsum("smi,sm,sm->si", A, rhs, w)
+    AtA = _gram(A, w) + 1e-12 * np.eye(3)
+    Atb = _rhs(A, rhs, w)
     sol = np.linalg.solve(np.where(enough[:, None, None], AtA, np.eye(3)), Atb[..., None])[..., 0]
     a, bb = sol[:, 0], sol[:, 1]
     r_ref = np.sqrt(np.maximum(sol[:, 2] + a * a + bb * bb, 0.0))
@@ -190,8 +200,8 @@ def fit_cylinders(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iterat
         dist = np.maximum(np.sqrt(dx * dx + dy * dy), _EPS)
         f = dist - r_ref[:, None]
         J = np.stack([-dx / dist, -dy / dist, -np.ones_like(dist)], axis=2)
-        JtJ = np.einsum("smi,smj,sm->sij", J, J, w) + 1e-9 * np.eye(3)
-        Jtf = np.einsum("smi,sm,sm->si", J, f, w)
+        JtJ = _gram(J, w) + 1e-9 * np.eye(3)
+        Jtf = _rhs(J, f, w)
         step = np.linalg.solve(JtJ, -Jtf[..., None])[..., 0]
         step = np.where(enough[:, None], step, 0.0)
         a, bb, r_ref = a + step[:, 0], bb + step[:, 1], r_ref + step[:, 2]
@@ -228,9 +238,9 @@ def fit_planes(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iteration
     mask = _take(inl, best)
     w = mask.astype(float)
     cnt = np.maximum(w.sum(axis=1), 1.0)
-    mean = np.einsum("smi,sm->si", P, w) / cnt[:, None]
+    mean = np.matmul(w[:, None, :], P)[:, 0] / cnt[:, None]
     d = P - mean[:, None]
-    cov = np.einsum("smi,smj,sm->sij", d, d, w) / cnt[:, None, None]
+    cov = _gram(d, w) / cnt[:, None, None]
     _, vecs = np.linalg.eigh(cov + 1e-15 * np.eye(3))
     n_ref = vecs[:, :, 0]
     enough = mask.sum(axis=1) >= 8
