@@ -111,6 +111,8 @@ def describe(surface: SurfaceImage, segments: list[Segment], intrinsics: CameraI
     cyl_vs_sphere = _ramp(ratio, rc.cylinder_sphere_ratio_none, rc.cylinder_sphere_ratio_full)
     plane_evidence = _ramp(np.where(np.isfinite(curved_cost), curved_cost, plane_cost)
                            / np.maximum(plane_cost, 1e-18), one, zero)
+    sphere_evidence = curved_evidence(sph_cost)
+    cylinder_evidence = curved_evidence(cyl_cost) * cyl_vs_sphere
     f2 = intrinsics.fx * intrinsics.fy
     out: list[Hypothesis] = []
     for i, seg in enumerate(kept):
@@ -130,7 +132,7 @@ def describe(surface: SurfaceImage, segments: list[Segment], intrinsics: CameraI
             c, r = sph.params["center"][i], float(sph.params["radius"][i])
             if config.sphere.min_radius <= r <= config.sphere.max_radius and c[2] > 0:
                 expected = np.pi * r * r * f2 / (c[2] * c[2])
-                q = quality(sph, n_px / expected, 1.0, float(curved_evidence(sph_cost)[i]))
+                q = quality(sph, n_px / expected, 1.0, float(sphere_evidence[i]))
                 out.append(Hypothesis(SpherePrimitive(center=c.copy(), radius=r), q, seg))
         if cyl is not None and cyl.ok[i] and cyl.inlier_ratio[i] >= rc.min_inlier_ratio:
             c, u = cyl.params["center"][i], cyl.params["axis"][i]
@@ -141,8 +143,7 @@ def describe(surface: SurfaceImage, segments: list[Segment], intrinsics: CameraI
             if (cc.min_radius <= r <= cc.max_radius and cc.min_height <= h <= cc.max_height
                     and c[2] > 0 and sin_a >= np.sin(np.radians(cc.min_view_angle_deg))):
                 expected = 2 * r * h * sin_a * f2 / (c[2] * c[2])  # side's image area (px)
-                ev = float(curved_evidence(cyl_cost)[i] * cyl_vs_sphere[i])
-                q = quality(cyl, n_px / expected, 1.0, ev)
+                q = quality(cyl, n_px / expected, 1.0, float(cylinder_evidence[i]))
                 out.append(Hypothesis(CylinderPrimitive(center=c.copy(), axis=u.copy(), radius=r,
                                                         height=h), q, seg))
         planar_base = pla.inlier_ratio[i] * plane_evidence[i]
