@@ -1,0 +1,16 @@
+"""``scripts/benchmark.py trial`` prints the contract's keys (design.md) as its last JSON line."""
+
+from __future__ import annotations
+
+import json
+
+from shapegrasp_env.cli import bench_main
+
+
+def test_trial_benchmark_reports_the_contract_keys(capsys):
+    assert bench_main(["trial", "--json", "--repeats", "1", "--hold-s", "0.5"]) == 0
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert {"wall_s", "sim_s", "realtime_factor"} <= set(result)
+    assert result["successes"] == 1
+    assert result["sim_s"] > 5.0  # transit, approach, close, lift, 0.5 s hold
+    assert result["realtime_factor"] == result["sim_s"] / result["wall_s"]
