@@ -111,8 +111,12 @@ def segment_soup(surface: SurfaceImage, threshold_sets: tuple[ThresholdSet, ...]
         if len(keep) == 0:
             previous.append((labels, counts))
             continue
-        inside = np.flatnonzero(np.isin(labels, keep))
+        wanted = np.zeros(len(counts) + 1, dtype=bool)
+        wanted[keep + 1] = True
+        inside = np.flatnonzero(wanted[labels + 1])
         lab = labels[inside]
+        if len(counts) < np.iinfo(np.int16).max:  # stable sort of small ints is a radix sort
+            lab = lab.astype(np.int16)
         order = np.argsort(lab, kind="stable")
         lab_sorted = lab[order]
         pix_sorted = inside[order]
