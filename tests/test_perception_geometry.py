@@ -83,3 +83,19 @@ def test_centroid_baseline_picks_the_largest_cluster():
     depth = render_depth(shapes, INTRINSICS, T, np.random.default_rng(1))
     pg = centroid_pregrasp(depth, INTRINSICS, T)
     assert np.linalg.norm(pg.primitive.center[:2] - [0.1, 0.1]) < 0.03
+
+
+def test_sweep_counts_points_behind_the_palm_only():
+    from shapegrasp_env.perception import PerceptionConfig
+    from shapegrasp_env.perception.environment import EnvironmentCloud, sweep_collisions
+    pts = np.array([[0.0, 0.0, -0.1],   # behind the palm on the axis: hit
+                    [0.0, 0.0, 0.05],   # in front (the object): free
+                    [0.2, 0.0, -0.1],   # beside the swept box: free
+                    [0.0, 0.03, -0.2]])  # inside, near the end of the sweep: hit
+    cloud = EnvironmentCloud(points=pts, normals=np.zeros_like(pts), has_normal=np.ones(4, bool),
+                             pixels=np.arange(4), stride=1, pixel_area_scale=1.0, f2=1.0)
+    eye = np.eye(4)
+    turned = np.eye(4)
+    turned[:3, :3] = [[1, 0, 0], [0, -1, 0], [0, 0, -1]]  # approach along -z: swept toward +z
+    counts = sweep_collisions(np.stack([eye, turned]), cloud, PerceptionConfig())
+    assert counts.tolist() == [2.0, 1.0]  # turned: only the point at +5 cm is behind the palm

@@ -1,5 +1,9 @@
 """Perception speed: the whole pipeline on a synthetic table scene with several objects.
 
+Reports wall-clock ``hz`` / ``ms_per_frame`` / per-stage ``stages`` (medians) and the
+process CPU time per frame (``cpu_ms_per_frame``, ``cpu_hz``), which is what one core
+achieves even when other jobs share the machine.
+
 Renders one noisy depth frame of a table with a ball, an upright and a lying cylinder, a
 box and a flat disk (``perception.synthetic.several_objects_scene``), then times
 ``PerceptionPipeline.detect`` on it, per stage. Set ``OMP_NUM_THREADS=1
@@ -46,18 +50,24 @@ def run(args: argparse.Namespace) -> dict:
     pipe = PerceptionPipeline(config)
     for _ in range(args.warmup):
         pipe.detect(depth, intr, T)
-    totals, stages = [], {}
+    totals, cpu, stages = [], [], {}
     det = None
     for _ in range(args.frames):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         det = pipe.detect(depth, intr, T)
         totals.append((time.perf_counter() - t0) * 1e3)
+        cpu.append((time.process_time() - c0) * 1e3)
         for k, v in det.timings_ms.items():
             stages.setdefault(k, []).append(v)
     ms = statistics.median(totals)
+    cpu_ms = statistics.median(cpu)
     return {
         "hz": 1000.0 / ms,
         "ms_per_frame": ms,
+        # CPU time of this process per frame: what one core does when the machine is shared
+        # (wall time above also counts the time the scheduler gave the core to others)
+        "cpu_ms_per_frame": cpu_ms,
+        "cpu_hz": 1000.0 / cpu_ms,
         "stages": {k: statistics.median(v) for k, v in stages.items() if k != "total"},
         "width": args.width,
         "height": args.height,

@@ -156,8 +156,12 @@ def sweep_collisions(poses: np.ndarray, cloud: EnvironmentCloud,
     if len(poses) == 0 or len(cloud.points) == 0:
         return np.zeros(len(poses))
     R, t = poses[:, :3, :3], poses[:, :3, 3]
-    local = np.matmul(cloud.points[None] - t[:, None], R)  # (P, n, 3) in the hand frames
+    # all hand frames at once: one (n, 3) x (3, 3P) product, minus each origin's coordinates
+    P = len(poses)
+    axes = R.transpose(1, 0, 2).reshape(3, 3 * P)  # columns: x, y, z of pose 0, then 1, ...
+    offset = np.einsum("pi,pij->pj", t, R).reshape(3 * P)
+    local = (cloud.points @ axes - offset).reshape(-1, P, 3)
     hit = ((np.abs(local[..., 0]) < ac.half_x) & (np.abs(local[..., 1]) < ac.half_y)
            & (local[..., 2] > -ac.sweep_length) & (local[..., 2] < ac.front_margin))
-    counts = hit.sum(axis=1) * cloud.pixel_area_scale
+    counts = hit.sum(axis=0) * cloud.pixel_area_scale
     return counts

@@ -152,10 +152,10 @@ def estimate_surface(points: np.ndarray, valid: np.ndarray, window_px: int,
     ch = box_mean(ch, window_px)
     # everything below on the interior, where a full window and both tangents exist
     inner = (slice(k, h - k), slice(k, w - k))
+    inv_full = np.float32(1.0) / np.where(ch[0] > 0, ch[0], np.float32(1.0))
     sw = ch[0][inner]
-    inv = np.float32(1.0) / np.where(sw > 0, sw, np.float32(1.0))
-    m = [ch[1 + i] * np.float32(1.0) / np.where(ch[0] > 0, ch[0], np.float32(1.0))
-         for i in range(3)]
+    inv = inv_full[inner]
+    m = [ch[1 + i] * inv_full for i in range(3)]
     tu = [mi[k:h - k, 2 * k:] - mi[k:h - k, :w - 2 * k] for mi in m]
     tv = [mi[2 * k:, k:w - k] - mi[:h - 2 * k, k:w - k] for mi in m]
     nx = tu[1] * tv[2] - tu[2] * tv[1]
