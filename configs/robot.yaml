@@ -30,8 +30,8 @@ trial:
   transit_speed: 0.5
   grasp_settle_s: 0.1
   lift_s: 1.5
-  collision_pos_tol: 0.025
-  collision_rot_tol: 0.25
+  collision_pos_tol: 0.10
+  collision_rot_tol: 0.35
   lift_success_fraction: 0.8
   lost_contact_s: 0.25
   check_hz: 20.0

@@ -202,15 +202,16 @@ def test_bad_inputs_are_rejected():
 
 
 def test_hand_blocked_before_the_pregrasp_fails_with_collision():
-    """A 50 kg box stands where the palm should arrive: the hand runs into it before closing."""
+    """A 500 kg block stands where the hand should arrive: it is stopped before closing."""
     z = TABLE_TOP_Z + 0.08
-    wall = ObjectSpec("wall", (GeomSpec("box", (0.04, 0.12, 0.08)),), mass=50.0)
+    wall = ObjectSpec("wall", (GeomSpec("box", (0.04, 0.12, 0.08)),), mass=500.0)
     scene = build_scene("table", [PlacedObject(wall, (X, Y, z))])
-    # pre-grasp 3 cm inside the box's near face (x - 0.04)
-    pose = hand_pose((X - 0.01, Y, z), approach=(1, 0, 0), y_axis=(0, 0, 1))
+    # pre-grasp 8 cm inside the block's near face (x - 0.04): the open fingers (reaching ~10 cm
+    # ahead of the palm) meet the face before the palm even gets to the intermediate pose
+    pose = hand_pose((X + 0.04, Y, z), approach=(1, 0, 0), y_axis=(0, 0, 1))
     out = run_grasp_trial(scene, pose, "cylindrical")
     assert out.reason == "collision", out.details
     # blocked on the way (joint-space move) or short of the pre-grasp while touching
     assert out.details.get("blocked_at") == "transit" or (
-        out.details["approach_pos_error"] > 0.025 and out.details["touching"])
+        out.details["approach_pos_error"] > 0.10 and out.details["touching"])
     assert "finger_states" not in out.details  # it never closed

@@ -58,11 +58,15 @@ class TrialConfig:
     grasp_settle_s: float = 0.1
     """Time the stalled hand keeps squeezing before the lift starts."""
     lift_s: float = 1.5
-    collision_pos_tol: float = 0.025
+    collision_pos_tol: float = 0.10
     """m: palm farther than this from the pre-grasp after the approach, and the robot touched
-    something during the approach = collision."""
-    collision_rot_tol: float = 0.25
-    """rad: same for orientation."""
+    something during the approach = collision: the palm got no closer to its goal than the
+    intermediate pose was (blocked from the start). Perceived pre-grasps are off by cm and
+    the compliant approach is meant to stop at first contact with the object or the table (the
+    fingertips resting on it) and close from there, as the paper's hand does; a hand stopped
+    short of the object closes on nothing and fails as ``no_contact``."""
+    collision_rot_tol: float = 0.35
+    """rad: same for orientation (~20 deg: the fingers no longer close around the object)."""
     lift_success_fraction: float = 0.8
     """The object must end at least this fraction of lift_height above its start."""
     lost_contact_s: float = 0.25
@@ -199,9 +203,13 @@ def _trial(scene, T_pg: np.ndarray, preshape: str, config: TrialConfig, obj: str
 
     # --- operational-space approach, compliant in its final stage
     touched = [False]
+    arm_touched = [False]
+    arm_geoms = scene.robot_geoms[~np.isin(scene.model.geom_bodyid[scene.robot_geoms],
+                                           list(scene.hand_bodies))]
 
     def watch_touch() -> None:
         touched[0] = touched[0] or _robot_touching(scene)
+        arm_touched[0] = arm_touched[0] or _robot_touching(scene, arm_geoms)
 
     _line(scene, arm, hand, T_pg, config.approach_s, config.compliant_scale,
           config.compliant_fraction, watch_touch)
@@ -216,9 +224,12 @@ def _trial(scene, T_pg: np.ndarray, preshape: str, config: TrialConfig, obj: str
     pos_err = float(np.linalg.norm(palm[:3, 3] - T_pg[:3, 3]))
     rot_err = float(np.linalg.norm(arm_mod.rotation_error(T_pg[:3, :3], palm[:3, :3])))
     touching = touched[0]  # the robot touched something during the approach
-    details.update(approach_pos_error=pos_err, approach_rot_error=rot_err, touching=touching)
+    details.update(approach_pos_error=pos_err, approach_rot_error=rot_err, touching=touching,
+                   arm_touching=arm_touched[0])
     if obj is not None:
         details["object_pos_pregrasp"] = scene.object_pos(obj).tolist()
+    if arm_touched[0]:  # a link of the arm itself, not the hand, ran into something
+        raise _Abort("collision")
     if (pos_err > config.collision_pos_tol or rot_err > config.collision_rot_tol) and touching:
         raise _Abort("collision")
 
@@ -347,10 +358,11 @@ def _touching_environment(scene, geoms: np.ndarray) -> np.ndarray:
     return out
 
 
-def _robot_touching(scene) -> bool:
-    """Whether any robot geom is in contact with anything."""
+def _robot_touching(scene, geoms: np.ndarray | None = None) -> bool:
+    """Whether any of ``geoms`` (default: every robot geom) is in contact with anything."""
     d = scene.data
     n = d.ncon
     if n == 0:
         return False
-    return bool(np.isin(d.contact.geom[:n], scene.robot_geoms).any())
+    geoms = scene.robot_geoms if geoms is None else geoms
+    return bool(np.isin(d.contact.geom[:n], geoms).any())
