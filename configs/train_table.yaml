@@ -1,7 +1,7 @@
 # The README's learned policy: MaskablePPO on the table scenario, trained on 200 generated
 # objects (procedural seed 1), evaluated during training on the 38 named objects (held out).
 scenario: table
-timesteps: 12000
+timesteps: 6000     # ~30 min on the 2-core machine (docs/evaluation.md)
 n_envs: 2
 vec_env: subproc
 seed: 0
@@ -11,10 +11,10 @@ train_objects:
   procedural: 200
   procedural_seed: 1
 eval_objects: {}    # all named objects
-eval_freq: 3000
+eval_freq: 2000
 eval_episodes: 20
 eval_seed: 10000
-checkpoint_freq: 3000
+checkpoint_freq: 2000
 ppo:
   learning_rate: 0.0003
   n_steps: 256

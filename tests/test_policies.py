@@ -156,7 +156,7 @@ def test_learned_policy_acts_validly_and_rejects_a_model_of_other_spaces(
 def test_descriptor_beats_a_uniformly_random_valid_slot(tmp_path) -> None:
     """The paper's premise: choosing by descriptor score beats picking any candidate.
 
-    Same 80 seeded episodes (same objects, poses and first views) for both policies, full
+    Same 150 seeded episodes (same objects, poses and first views) for both policies, full
     trial (10 s hold); one-sided Fisher exact test at 1 %, so chance alone passes it at most
     once in a hundred runs.
     """
@@ -165,7 +165,7 @@ def test_descriptor_beats_a_uniformly_random_valid_slot(tmp_path) -> None:
 
     env_kwargs = {"fast": True, "objects": ("soda_can", "tea_box", "tennis_ball", "chips_can",
                                             "sugar_box", "wooden_cube")}
-    specs = seeded_specs(80, seed=100)
+    specs = seeded_specs(150, seed=100)
     wins = {}
     for name in ("descriptor", "random"):
         records = run_episodes(RunSpec("table", name, env_kwargs), specs, tmp_path / name,
