@@ -110,6 +110,9 @@ disk:
 pregrasp:
   # m between the primitive's surface and the palm at closing start
   standoff: 0.015
+  # m: sphere pre-grasps put the palm centre this far toward fingers 1/2 (hand +x) of the
+  # centre's approach ray, where the spherical preshape's closing lines meet (docs/robot.md)
+  spherical_offset_x: 0.014
   # pre-grasps scoring less are dropped
   min_score: 0.05
   # keep at most this many per frame (best first)

@@ -16,6 +16,10 @@ scene:
     spread_time_s: 0.5       # full 180 deg spread
     spherical_spread: 1.0471975511965976   # 60 deg
     cylindrical_spread: 0.0
+    # inner angles (rad) of fingers 1-3 in the spherical preshape: 18.6 deg on fingers 1/2
+    # puts all three fingertips 69 mm from where the closing lines meet (docs/robot.md)
+    spherical_preclose: [0.3246312408709453, 0.3246312408709453, 0.0]
+    cylindrical_preclose: [0.0, 0.0, 0.0]
     close_timeout_s: 2.5
 trial:
   approach_offset: 0.1       # m, intermediate pose behind the pre-grasp (paper)

@@ -150,6 +150,10 @@ class PregraspConfig:
     """Hand placement: palm centre on the approach ray, standoff in front of the surface."""
 
     standoff: float = 0.015  # m between the primitive's surface and the palm at closing start
+    # m: sphere pre-grasps put the palm centre this far toward fingers 1/2 (hand +x) of the
+    # approach ray through the centre: the spherical preshape's three closing lines meet
+    # 14 mm toward finger 3 of the palm centre (Barrett DH layout, docs/robot.md)
+    spherical_offset_x: float = 0.014
     min_score: float = 0.05  # pre-grasps scoring less are dropped
     max_pregrasps: int = 40  # keep at most this many per frame (best first)
 

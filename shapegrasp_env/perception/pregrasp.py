@@ -21,7 +21,9 @@ nominal pose at ``q = 0`` (paper, Fig. 3):
   centre), i.e. spherical coordinates at fixed radius;
 - box: one translation along hand y (the edges the fingers do not close across);
 - disk: one rotation about the disk normal (the approach axis).
-The palm sits on the approach ray, ``standoff`` in front of the primitive's surface.
+The palm sits on the approach ray, ``standoff`` in front of the primitive's surface; for the
+sphere strategy it is moved ``spherical_offset_x`` toward fingers 1/2 (hand +x), where the
+spherical preshape's closing lines meet the object centre (docs/robot.md).
 All computations here are in the camera frame; the pipeline maps results to the world.
 """
 
@@ -57,6 +59,7 @@ class Region:
     offset: float  # distance from origin to the palm along -z at q = 0
     bounds: tuple[tuple[float, float], ...]
     axis: np.ndarray | None = None  # cylinder axis / translation direction / rotation axis
+    x_offset: float = 0.0  # palm this far along hand +x of the approach ray (grasp centre)
 
     def pose(self, q) -> np.ndarray:
         """4x4 hand pose at region coordinates ``q``."""
@@ -76,7 +79,7 @@ class Region:
             R = rotation_about(self.axis, q[0]) @ R
         T = np.eye(4)
         T[:3, :3] = R
-        T[:3, 3] = self.origin + shift - self.offset * R[:, 2]
+        T[:3, 3] = self.origin + shift - self.offset * R[:, 2] + self.x_offset * R[:, 0]
         return T
 
     def poses(self, qs: np.ndarray) -> np.ndarray:
@@ -98,7 +101,8 @@ class Region:
             R = rotations_about(self.axis, qs[:, 0]) @ R0
         T = np.broadcast_to(np.eye(4), (G, 4, 4)).copy()
         T[:, :3, :3] = R
-        T[:, :3, 3] = self.origin + shift - self.offset * R[:, :, 2]
+        T[:, :3, 3] = (self.origin + shift - self.offset * R[:, :, 2]
+                       + self.x_offset * R[:, :, 0])
         return T
 
     def distances(self, qs: np.ndarray) -> np.ndarray:
@@ -217,7 +221,8 @@ def pregrasps_for(primitive: Primitive, quality: FitQuality, up: np.ndarray,
         c = primitive.center
         R = _horizontal_x(c / np.linalg.norm(c), up)
         out.append(make("sphere", Region("spherical", c, R, primitive.radius + standoff,
-                                         ((-max_angle, max_angle), (-max_angle, max_angle)))))
+                                         ((-max_angle, max_angle), (-max_angle, max_angle)),
+                                         x_offset=config.pregrasp.spherical_offset_x)))
     elif isinstance(primitive, CylinderPrimitive):
         c, u = primitive.center, primitive.axis
         view = c - (c @ u) * u  # camera -> axis, orthogonal to the axis

@@ -55,6 +55,15 @@ class HandConfig:
     spherical_spread: float = math.radians(60.0)
     """Spread of the spherical preshape: fingers ~120 deg apart (hardware.md)."""
     cylindrical_spread: float = 0.0
+    spherical_preclose: tuple[float, float, float] = (math.radians(18.6), math.radians(18.6), 0.0)
+    """Inner-joint angles (rad) of fingers 1-3 the spherical preshape moves to before the grasp
+    (outer = coupling x inner); the Barrett hand positions each finger on its own, and a
+    preshape is a configuration of all internal degrees of freedom (paper, sec. III). Fingers
+    1/2's inner joints are 79 mm from the point where the three closing lines meet, finger 3's
+    36 mm: pre-closed 18.6 deg, their tips are as far from that point as finger 3's (69 mm),
+    so all three reach a centred ball together instead of finger 3 pushing it out between
+    fingers 1 and 2 (docs/robot.md)."""
+    cylindrical_preclose: tuple[float, float, float] = (0.0, 0.0, 0.0)
     close_timeout_s: float = 2.5
 
     def __post_init__(self) -> None:
@@ -63,6 +72,11 @@ class HandConfig:
             value = getattr(self, name)
             if not (value > 0 and math.isfinite(value)):
                 raise ValueError(f"HandConfig.{name} must be positive, got {value}")
+        for name in ("spherical_preclose", "cylindrical_preclose"):
+            value = getattr(self, name)
+            if len(value) != 3 or not all(0.0 <= v < math.radians(140.0) for v in value):
+                raise ValueError(f"HandConfig.{name} must be 3 inner angles in [0, 140) deg, "
+                                 f"got {value}")
         if self.stall_margin <= 1.0:
             raise ValueError(f"HandConfig.stall_margin must exceed 1, got {self.stall_margin}")
 
@@ -87,6 +101,7 @@ class _Finger:
     outer_qadr: int
     outer_max: float
     state: FingerState = FingerState.OPEN
+    open_target: float = 0.0  # inner motor position of the preshape (outer: coupling x it)
     inner_speed: float = 0.0
     outer_speed: float = 0.0
     breakaway_time: float | None = None
@@ -135,6 +150,7 @@ class HandController:
         """Drive the fingers open (to joint zero) and re-engage the clutches."""
         for f in self.fingers.values():
             f.state = FingerState.OPEN
+            f.open_target = 0.0
             f.inner_speed = f.outer_speed = -self.config.close_speed
             f.breakaway_time = f.stop_time = None
         self._close_start = None
@@ -144,10 +160,14 @@ class HandController:
         """Start moving the spread to the preshape (``spherical`` or ``cylindrical``)."""
         if kind == "spherical":
             self._spread_goal = self.config.spherical_spread
+            preclose = self.config.spherical_preclose
         elif kind == "cylindrical":
             self._spread_goal = self.config.cylindrical_spread
+            preclose = self.config.cylindrical_preclose
         else:
             raise ValueError(f"preshape must be 'spherical' or 'cylindrical', got {kind!r}")
+        for f, angle in zip(self.fingers.values(), preclose, strict=True):
+            f.open_target = float(angle)
 
     def start_close(self) -> None:
         """Begin closing all fingers until each one stalls or reaches its limit."""
@@ -175,6 +195,12 @@ class HandController:
         cfg, d = self.config, self.data
         step = math.pi / cfg.spread_time_s * dt
         self.spread_target += max(-step, min(step, self._spread_goal - self.spread_target))
+        act = self.data.act
+        for f in self.fingers.values():
+            if f.state == FingerState.OPEN:  # motor to the preshape's finger position
+                f.inner_speed = self._speed_to(f.open_target, act[f.inner_actadr], dt)
+                f.outer_speed = self._speed_to(cfg.coupling * f.open_target,
+                                               act[f.outer_actadr], dt)
         if self._close_start is not None:
             ramp = min(1.0, (d.time - self._close_start + dt) / cfg.speed_ramp_s)
             force, act, q = d.actuator_force, d.act, d.qpos
@@ -200,6 +226,11 @@ class HandController:
                     else:
                         f.outer_speed = cfg.outer_speed
         self._write()
+
+    def _speed_to(self, target: float, position: float, dt: float) -> float:
+        """Motor speed that reaches ``target`` within ``dt`` without exceeding close_speed."""
+        v = self.config.close_speed
+        return max(-v, min(v, (target - position) / dt))
 
     def _stop(self, f: _Finger, state: FingerState) -> None:
         f.state = state
