@@ -32,9 +32,12 @@ def test_right_descriptor_with_right_parameters(name, view):
     for pg in mine:
         assert pg.preshape == PRESHAPE[kind]
         assert 0.0 <= pg.score <= 1.0
-    # the approach ray of the nominal pose passes through the primitive's centre
-    assert ray_miss(best.primitive.center, best.position, best.approach) < 0.02
-    assert ray_miss(truth.center, best.position, best.approach) < 0.03 or kind == "box"
+    # the approach ray of the nominal pose passes through the primitive's centre (sphere: the
+    # ray through the spherical preshape's closing centre, spherical_offset_x behind the palm)
+    x_offset = PIPE.config.pregrasp.spherical_offset_x if kind == "sphere" else 0.0
+    origin = best.position - x_offset * best.pose[:3, 0]
+    assert ray_miss(best.primitive.center, origin, best.approach) < 0.02
+    assert ray_miss(truth.center, origin, best.approach) < 0.03 or kind == "box"
 
 
 def test_cylinder_pregrasps_are_thumb_left_and_right():
@@ -157,3 +160,28 @@ def test_strips_of_table_cut_off_by_dropouts_are_not_boxes():
     # without a support plane (none may hold 100 % of the points) the strips are boxes
     no_support = replace(PerceptionConfig(), {"centroid": {"min_support_fraction": 1.0}})
     assert table_faces(no_support)[0]
+
+
+def test_sphere_pregrasp_centres_the_ball_on_the_spherical_closing_centre():
+    """Palm ``radius + standoff`` back along the approach and ``spherical_offset_x`` toward
+    fingers 1/2 (hand +x) of the sphere's centre, wherever the refinement put it."""
+    from shapegrasp_env.perception import Region
+
+    depth, T, _ = frame("ball", 0.7, 50.0, 30.0, seed=6)
+    cfg = PIPE.config.pregrasp
+    assert cfg.spherical_offset_x == pytest.approx(0.014)
+    for pg in PIPE.detect(depth, INTRINSICS, T).by_strategy("sphere"):
+        rel = pg.pose[:3, :3].T @ (pg.position - pg.primitive.center)  # hand frame
+        assert rel == pytest.approx([cfg.spherical_offset_x, 0.0,
+                                     -(pg.primitive.radius + cfg.standoff)], abs=1e-6)
+    # the offset turns with the hand anywhere in the region (pose and vectorized poses)
+    region = Region("spherical", np.array([0.1, 0.2, 0.8]), np.eye(3), 0.05,
+                    ((-1.0, 1.0), (-1.0, 1.0)), x_offset=0.014)
+    for q in ((0.0, 0.0), (0.3, -0.2)):
+        pose = region.pose(np.array(q))
+        rel = pose[:3, :3].T @ (pose[:3, 3] - region.origin)
+        assert rel == pytest.approx([0.014, 0.0, -0.05], abs=1e-12)
+        assert np.allclose(region.poses(np.array([q]))[0], pose)
+    centred = replace(PIPE.config, {"pregrasp": {"spherical_offset_x": 0.0}})
+    plain = PerceptionPipeline(centred).detect(depth, INTRINSICS, T).by_strategy("sphere")[0]
+    assert ray_miss(plain.primitive.center, plain.position, plain.approach) < 1e-6

@@ -120,6 +120,55 @@ def test_hand_config_rejects_bad_values():
         HandConfig(breakaway_torque=0.0)
     with pytest.raises(ValueError, match="stall_margin"):
         HandConfig(stall_margin=0.9)
+    with pytest.raises(ValueError, match="spherical_preclose"):
+        HandConfig(spherical_preclose=(0.3, 0.3))
+    with pytest.raises(ValueError, match="cylindrical_preclose"):
+        HandConfig(cylindrical_preclose=(0.0, -0.1, 0.0))
     scene = build_scene("table")
     with pytest.raises(ValueError, match="preshape"):
         HandController(scene.model, scene.data, HandConfig()).preshape("pinch")
+
+
+def _preshaped(kind: str):
+    """Arm held at home, the hand preshaped for 0.6 s: scene and per-finger palm-frame data."""
+    scene = build_scene("table")
+    arm = ArmController(scene)
+    arm.hold_joints(scene.arm_q)
+    hand = HandController(scene.model, scene.data, HandConfig())
+    hand.open()
+    hand.preshape(kind)
+    run_control(scene, arm, 0.6, lambda: hand.update(arm.dt))
+    return scene, hand
+
+
+def test_spherical_preshape_puts_the_three_fingertips_equally_far_from_the_closing_centre():
+    """Fingers 1/2's inner joints are farther from where the closing lines meet than finger
+    3's; the preshape pre-closes them so that all three tips reach a centred ball together."""
+    scene, hand = _preshaped("spherical")
+    m, d = scene.model, scene.data
+    T = scene.palm_pose()
+    q = np.degrees(finger_joint_positions(m, d))
+    assert q[2, 0] == pytest.approx(0.0, abs=1.0)      # finger 3 stays open
+    assert q[:2, 0] == pytest.approx([18.6, 18.6], abs=1.5)
+    assert q[:2, 1] == pytest.approx(q[:2, 0] / 3.0, abs=1.0)  # outer coupled while engaged
+    assert all(s == "open" for s in hand.states().values())
+    # closing lines in the palm plane: through each inner joint along its knuckle's -x
+    lines = []
+    for f in FINGERS:
+        p = T[:3, :3].T @ (d.xpos[m.body(f"{f}_inner").id] - T[:3, 3])
+        v = T[:3, :3].T @ (-d.xmat[m.body(f"{f}_knuckle").id].reshape(3, 3)[:, 0])
+        lines.append((p[:2], v[:2]))
+    (p1, v1), (p3, v3) = lines[0], lines[2]
+    s = np.linalg.solve(np.column_stack([v1, -v3]), p3 - p1)
+    centre = p1 + s[0] * v1
+    assert centre[0] == pytest.approx(-0.014, abs=0.002) and abs(centre[1]) < 1e-3
+    tips = [T[:3, :3].T @ (d.site_xpos[m.site(f"{f}_tip").id] - T[:3, 3]) for f in FINGERS]
+    radial = [float(np.linalg.norm(t[:2] - centre)) for t in tips]
+    assert max(radial) - min(radial) < 0.003, radial
+    assert 0.06 < min(radial) and max(radial) < 0.08  # room for balls up to ~14 cm
+
+
+def test_cylindrical_preshape_keeps_the_fingers_open():
+    scene, hand = _preshaped("cylindrical")
+    q = np.degrees(finger_joint_positions(scene.model, scene.data))
+    assert np.all(np.abs(q) < 1.0)

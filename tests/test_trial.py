@@ -215,3 +215,36 @@ def test_hand_blocked_before_the_pregrasp_fails_with_collision():
     assert out.details.get("blocked_at") == "transit" or (
         out.details["approach_pos_error"] > 0.10 and out.details["touching"])
     assert "finger_states" not in out.details  # it never closed
+
+
+def _small_ball_from_above(radius: float, hand, palm_shift: float, dy: float = 0.0):
+    """A light 5-8 cm ball on the table, pre-grasp as perception places it: palm 15 mm above
+    the top, approach straight down, the palm ``palm_shift`` toward fingers 1/2 (hand +x)."""
+    from shapegrasp_env.sim.scene import SceneConfig
+
+    ball = ObjectSpec("ball", (GeomSpec("sphere", (radius,)),), mass=0.06)
+    scene = build_scene("table", [PlacedObject(ball, (X, Y, TABLE_TOP_Z + radius + 0.001))],
+                        SceneConfig(hand=hand))
+    # hand +x = world -x here
+    pose = hand_pose((X - palm_shift, Y + dy, TABLE_TOP_Z + 2 * radius + 0.015),
+                     approach=(0, 0, -1), y_axis=(0, 1, 0))
+    return run_grasp_trial(scene, pose, "spherical", TrialConfig(hold_s=1.0))
+
+
+@pytest.mark.parametrize("radius", [0.0335, 0.038])
+def test_small_ball_from_above_needs_the_preclosed_preshape_and_the_centred_palm(radius):
+    """Tennis ball / orange: the open fingertips land on the table and slide in below the
+    equator. Pre-closed fingers 1/2 (all tips as far from the closing centre) with the ball
+    at the closing centre cage it; fully open fingers let finger 3 push it out between
+    fingers 1 and 2 (no contact left after closing); the palm centred over the ball instead
+    squeezes it out or drops it."""
+    from shapegrasp_env.sim.hand import HandConfig
+
+    preclosed, open_hand = HandConfig(), HandConfig(spherical_preclose=(0.0, 0.0, 0.0))
+    assert min(preclosed.spherical_preclose[:2]) > math.radians(15)
+    for dy in (0.0, 0.005):
+        out = _small_ball_from_above(radius, preclosed, 0.014, dy)
+        assert out.success, (dy, out.reason, out.details.get("finger_states"))
+        assert out.lift_height > 0.8 * 0.30
+    assert _small_ball_from_above(radius, open_hand, 0.014).reason == "no_contact"
+    assert not _small_ball_from_above(radius, preclosed, 0.0).success

@@ -281,6 +281,8 @@ def _check(c: PerceptionConfig) -> None:
     need(0 < c.box.min_width < c.box.max_width <= c.box.max_length, "box.min_width",
          "need 0 < min_width < max_width <= max_length")
     need(c.pregrasp.standoff >= 0, "pregrasp.standoff", "must be >= 0")
+    need(abs(c.pregrasp.spherical_offset_x) <= 0.05, "pregrasp.spherical_offset_x",
+         "must be within +-0.05 m (the palm is 0.1 m wide)")
     need(0 < c.refine.max_angle_deg <= 180, "refine.max_angle_deg", "must be in (0, 180]")
     need(c.refine.grid_steps >= 2, "refine.grid_steps", "must be >= 2")
     need(c.refine.crop_stride >= 1, "refine.crop_stride", "must be >= 1")
