@@ -185,3 +185,14 @@ def test_sphere_pregrasp_centres_the_ball_on_the_spherical_closing_centre():
     centred = replace(PIPE.config, {"pregrasp": {"spherical_offset_x": 0.0}})
     plain = PerceptionPipeline(centred).detect(depth, INTRINSICS, T).by_strategy("sphere")[0]
     assert ray_miss(plain.primitive.center, plain.position, plain.approach) < 1e-6
+
+
+def test_world_frame_regions_reproduce_the_world_poses():
+    """detect() returns regions in the world frame: at the pre-grasp's region coordinates they
+    give back its pose (the sphere's closing-centre offset included)."""
+    depth, T, _ = frame("ball", 0.7, 50.0, 30.0, seed=6)
+    pgs = [p for p in PIPE.detect(depth, INTRINSICS, T).pregrasps if p.region is not None]
+    assert any(p.strategy == "sphere" for p in pgs)
+    for pg in pgs:
+        coords = np.asarray(pg.region_coords) if pg.region_coords else np.zeros(1)
+        np.testing.assert_allclose(pg.region.pose(coords), pg.pose, atol=1e-9)

@@ -226,7 +226,7 @@ def _to_world(p: PreGrasp, T: np.ndarray) -> PreGrasp:
         r = p.region
         region = Region(kind=r.kind, origin=R @ r.origin + T[:3, 3],
                         base_rotation=R @ r.base_rotation, offset=r.offset, bounds=r.bounds,
-                        axis=None if r.axis is None else R @ r.axis)
+                        axis=None if r.axis is None else R @ r.axis, x_offset=r.x_offset)
     return PreGrasp(strategy=p.strategy, score=float(np.clip(p.score, 0.0, 1.0)),
                     preshape=p.preshape, pose=T @ p.pose, primitive=p.primitive.transformed(T),
                     quality=p.quality, region=region, region_coords=p.region_coords,
