@@ -190,3 +190,47 @@ def test_200_resets_keep_memory_flat() -> None:
     gc.collect()
     assert _rss_mb() - before < 10.0
     env.close()
+
+
+@pytest.mark.gl
+def test_rgb_array_renders_the_scene_camera() -> None:
+    env = make(render_mode="rgb_array", render_width=160, render_height=120)
+    env.reset(seed=0)
+    try:
+        image = env.render()
+    except RuntimeError as exc:  # no OpenGL context here: the error must say how to get one
+        assert "MUJOCO_GL" in str(exc)
+        pytest.skip(f"no OpenGL context: {exc}")
+    assert image.shape == (120, 160, 3) and image.dtype == np.uint8
+    assert image.std() > 5  # a scene, not a blank frame
+    env.close()
+
+
+def test_async_vector_env_runs_episodes_in_worker_processes() -> None:
+    from gymnasium.vector import AsyncVectorEnv
+
+    def factory():
+        return make()
+
+    envs = AsyncVectorEnv([factory, factory], context="spawn")
+    try:
+        obs, _ = envs.reset(seed=[0, 1])
+        assert obs["depth"].shape == (2, 240, 320)
+        assert not np.array_equal(obs["depth"][0], obs["depth"][1])
+        nxt = envs.single_action_space.n - 1
+        obs, reward, terminated, truncated, _ = envs.step(np.array([nxt, nxt]))
+        np.testing.assert_array_equal(reward, [0.0, 0.0])
+    finally:
+        envs.close()
+
+
+def test_sb3_subproc_vec_env_steps() -> None:
+    vec_env = pytest.importorskip("stable_baselines3.common.vec_env")
+    envs = vec_env.SubprocVecEnv([make, make], start_method="spawn")
+    try:
+        obs = envs.reset()
+        assert obs["candidates"].shape[0] == 2
+        nxt = envs.action_space.n - 1
+        envs.step(np.array([nxt, nxt]))
+    finally:
+        envs.close()

@@ -371,7 +371,7 @@ class ShapeGraspEnv(gym.Env):
                 "set MUJOCO_GL=egl (or osmesa) before importing mujoco. Original error: "
                 f"{exc}"
             ) from exc
-        self._renderer.update_scene(self._scene.data, camera="scene")
+        self._renderer.update_scene(self._scene.data, camera="overview")
         return self._renderer.render().copy()
 
     def _close_scene(self) -> None:
