@@ -138,6 +138,10 @@ refine:
   volume_z_behind: 0.0
   # beyond the primitive's far side: fingertips overshoot
   volume_z_extra: 0.03
+  # ... but never beyond the open fingertips' reach from the palm (docs/robot.md: 12.4 cm): a
+  # 14 cm ball's volume would otherwise reach 18.5 cm and count table the fingers never touch
+  # (it picked approaches from the far side of the table for 13-14 cm balls)
+  volume_z_max: 0.124
   # coarse grid per angle (45 deg apart over +-90) before the local search
   grid_steps: 5
   # objective evaluations of the bounded Powell search

@@ -99,6 +99,23 @@ def test_refinement_leaves_objects_away_from_surfaces_alone():
     assert not pg.refined and pg.g_points == 0
 
 
+@pytest.mark.parametrize("radius", [0.065, 0.07])
+def test_big_ball_is_not_approached_from_the_far_side(radius):
+    """A 13-14 cm ball on a table seen from 35 deg: the closing volume ends at the open
+    fingertips' reach, so table beyond it (seen past the ball) must not pull the approach
+    over the top to the far side (an 18.5 cm volume did: approach 55 deg past vertical)."""
+    from synthetic_depth import Sphere, camera_on_sphere, render_depth, table_scene
+    T = camera_on_sphere((0, 0, radius), 0.8, 35.0, 200.0)
+    depth = render_depth([table_scene(), Sphere((0, 0, radius), radius)], INTRINSICS, T,
+                         np.random.default_rng(3))
+    pg = PIPE.detect(depth, INTRINSICS, T).by_strategy("sphere")[0]
+    toward = -T[:2, 3] / np.linalg.norm(T[:2, 3])  # horizontal camera -> ball
+    assert pg.approach[:2] @ toward > -0.2, pg.approach  # not coming back from the far side
+    assert pg.approach[2] < -0.5  # descending onto the ball
+    reach = PIPE.config.refine.volume_z_max
+    assert reach < pg.region.offset + 2 * radius  # the cap is what acts here
+
+
 def test_detection_is_deterministic_for_a_seed():
     depth, T, _ = frame("box", 0.8, 45.0, 10.0, seed=9)
     a = PIPE.detect(depth, INTRINSICS, T, rng=np.random.default_rng(5))

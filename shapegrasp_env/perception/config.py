@@ -174,6 +174,10 @@ class RefineConfig:
     volume_half_y: float = 0.04  # palm 0.076 m wide / 2
     volume_z_behind: float = 0.0
     volume_z_extra: float = 0.03  # beyond the primitive's far side: fingertips overshoot
+    # ... but never beyond the open fingertips' reach from the palm (docs/robot.md: 12.4 cm):
+    # a 14 cm ball's volume would otherwise reach 18.5 cm and count table the fingers never
+    # touch (it picked approaches from the far side of the table for 13-14 cm balls)
+    volume_z_max: float = 0.124
     grid_steps: int = 5  # coarse grid per angle (45 deg apart over +-90) before the local search
     local_evaluations: int = 8  # objective evaluations of the bounded Powell search
     max_refined: int = 4  # refine only the best sphere/cylinder candidates of a frame

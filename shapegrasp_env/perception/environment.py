@@ -78,7 +78,8 @@ def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.nd
     region = pg.region
     if region is None or not isinstance(prim, (SpherePrimitive, CylinderPrimitive)):
         return pg
-    reach = region.offset + prim.radius + rc.volume_z_extra  # palm -> beyond the far side
+    # palm -> beyond the far side, as far as the open fingertips reach
+    reach = min(region.offset + prim.radius + rc.volume_z_extra, rc.volume_z_max)
     radius = np.sqrt(rc.volume_half_x**2 + rc.volume_half_y**2 + reach**2)
     if isinstance(prim, CylinderPrimitive):
         radius += prim.height / 2
