@@ -113,6 +113,13 @@ pregrasp:
   # m: sphere pre-grasps put the palm centre this far toward fingers 1/2 (hand +x) of the
   # centre's approach ray, where the spherical preshape's closing lines meet (docs/robot.md)
   spherical_offset_x: 0.014
+  # m between a disk's face and the palm: approached along the normal, the open fingertips
+  # (12.4 cm from the palm, docs/robot.md) reach 5.4 cm past the face, around the rim of a lid
+  # or a flat tape roll down to the support, and close on the rim from outside. At the 1.5 cm
+  # standoff they met the table with the palm > 10 cm short of the pre-grasp (every disk
+  # trial a collision); measured on the table env, palm 4/5.5/7/8.5/10 cm off the face:
+  # 1/1/3/3/2 of 7 disk trials succeed (jar lid, flat tape roll; docs/perception.md)
+  disk_standoff: 0.07
   # pre-grasps scoring less are dropped
   min_score: 0.05
   # keep at most this many per frame (best first)

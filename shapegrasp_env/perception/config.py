@@ -154,6 +154,13 @@ class PregraspConfig:
     # approach ray through the centre: the spherical preshape's three closing lines meet
     # 14 mm toward finger 3 of the palm centre (Barrett DH layout, docs/robot.md)
     spherical_offset_x: float = 0.014
+    # m between a disk's face and the palm: approached along the normal, the open fingertips
+    # (12.4 cm from the palm, docs/robot.md) reach 5.4 cm past the face, around the rim of a
+    # lid or a flat tape roll down to the support, and close on the rim from outside. At the
+    # 1.5 cm standoff they met the table with the palm > 10 cm short of the pre-grasp (every
+    # disk trial a collision); measured on the table env, palm 4/5.5/7/8.5/10 cm off the
+    # face: 1/1/3/3/2 of 7 disk trials succeed (jar lid, flat tape roll; docs/perception.md)
+    disk_standoff: float = 0.07
     min_score: float = 0.05  # pre-grasps scoring less are dropped
     max_pregrasps: int = 40  # keep at most this many per frame (best first)
 
@@ -285,6 +292,8 @@ def _check(c: PerceptionConfig) -> None:
     need(0 < c.box.min_width < c.box.max_width <= c.box.max_length, "box.min_width",
          "need 0 < min_width < max_width <= max_length")
     need(c.pregrasp.standoff >= 0, "pregrasp.standoff", "must be >= 0")
+    need(c.pregrasp.disk_standoff >= 0, "pregrasp.disk_standoff", "must be >= 0")
+    need(c.refine.volume_z_max > 0, "refine.volume_z_max", "must be > 0")
     need(abs(c.pregrasp.spherical_offset_x) <= 0.05, "pregrasp.spherical_offset_x",
          "must be within +-0.05 m (the palm is 0.1 m wide)")
     need(0 < c.refine.max_angle_deg <= 180, "refine.max_angle_deg", "must be in (0, 180]")

@@ -250,6 +250,7 @@ def pregrasps_for(primitive: Primitive, quality: FitQuality, up: np.ndarray,
     elif isinstance(primitive, DiskPrimitive):
         z = -primitive.normal
         R = _horizontal_x(z, up)
-        out.append(make("disk", Region("rotation", primitive.center, R, standoff,
+        out.append(make("disk", Region("rotation", primitive.center, R,
+                                       config.pregrasp.disk_standoff,
                                        ((-np.pi, np.pi),), axis=z)))
     return out
