@@ -116,6 +116,21 @@ def test_big_ball_is_not_approached_from_the_far_side(radius):
     assert reach < pg.region.offset + 2 * radius  # the cap is what acts here
 
 
+@pytest.mark.parametrize("distance", [0.55, 0.95])
+def test_fully_seen_ball_is_not_discounted_for_its_eaten_rim(distance):
+    """A whole ball in view loses about half a normal window along its silhouette to the
+    curvature test; its visibility must still count as full (near and far alike), or a far
+    ball loses to any box (the tripod foot beat a tennis ball that way)."""
+    depth, T, truth = frame("ball", distance, 45.0, 30.0, seed=11)
+    best = PIPE.detect(depth, INTRINSICS, T).by_strategy("sphere")[0]
+    vis_full = PIPE.config.ransac.visibility_full
+    assert best.quality.visibility >= vis_full, best.quality
+    # the disc's full image area would have discounted it
+    r_px = truth.radius * np.sqrt(INTRINSICS.fx * INTRINSICS.fy) / np.linalg.norm(
+        truth.center - T[:3, 3])
+    assert best.quality.n_pixels / (np.pi * r_px**2) < vis_full
+
+
 def test_detection_is_deterministic_for_a_seed():
     depth, T, _ = frame("box", 0.8, 45.0, 10.0, seed=9)
     a = PIPE.detect(depth, INTRINSICS, T, rng=np.random.default_rng(5))

@@ -114,6 +114,7 @@ def describe(surface: SurfaceImage, segments: list[Segment], intrinsics: CameraI
     sphere_evidence = curved_evidence(sph_cost)
     cylinder_evidence = curved_evidence(cyl_cost) * cyl_vs_sphere
     f2 = intrinsics.fx * intrinsics.fy
+    rim_px = window_px / 2
     out: list[Hypothesis] = []
     for i, seg in enumerate(kept):
         n_px = len(seg.pixels)
@@ -131,7 +132,11 @@ def describe(surface: SurfaceImage, segments: list[Segment], intrinsics: CameraI
         if sph is not None and sph.ok[i] and sph.inlier_ratio[i] >= rc.min_inlier_ratio:
             c, r = sph.params["center"][i], float(sph.params["radius"][i])
             if config.sphere.min_radius <= r <= config.sphere.max_radius and c[2] > 0:
-                expected = np.pi * r * r * f2 / (c[2] * c[2])
+                # the curvature test eats about half a normal window along the silhouette
+                # (curved segments are not grown back like planar ones): a near ball's
+                # segment covers ~60 % of its disc, a far one's less
+                r_px = r * np.sqrt(f2) / c[2]
+                expected = np.pi * max(r_px - rim_px, 1.0) ** 2
                 q = quality(sph, n_px / expected, 1.0, float(sphere_evidence[i]))
                 out.append(Hypothesis(SpherePrimitive(center=c.copy(), radius=r), q, seg))
         if cyl is not None and cyl.ok[i] and cyl.inlier_ratio[i] >= rc.min_inlier_ratio:
