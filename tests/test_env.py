@@ -234,3 +234,17 @@ def test_sb3_subproc_vec_env_steps() -> None:
         envs.step(np.array([nxt, nxt]))
     finally:
         envs.close()
+
+
+def test_unreachable_viewpoints_are_skipped_and_reported() -> None:
+    """On the tripod a softball's first two viewpoints are out of the arm's reach: the env
+    says so and observes from the first one it reaches, from exactly that pose."""
+    env = gym.make("ShapeGrasp-Tripod-v0", **QUICK, objects=("softball",))
+    _, info = env.reset(seed=0, options={"placement": "upright"})
+    assert info["skipped_viewpoints"] == [0, 1] and info["viewpoint"] == 2
+    assert not info["unreachable_viewpoint"]
+    env_u = env.unwrapped
+    asked = env_u._viewpoints[2][:3, 3]
+    taken = env_u._frame.world_T_camera[:3, 3]
+    assert np.linalg.norm(asked - taken) < 0.01
+    env.close()

@@ -30,7 +30,6 @@ from shapegrasp_env.sim import arm, physics, placement
 from shapegrasp_env.sim import scene as scene_mod
 from shapegrasp_env.sim import trial as trial_mod
 from shapegrasp_env.sim.hand import HandController
-from shapegrasp_env.sim.physics import SimulationError
 from shapegrasp_env.sim.sensor import DepthFrame, DepthSensor
 from shapegrasp_env.sim.viewpoints import UnreachableViewpoint, observe_from, paper_viewpoints
 
@@ -83,6 +82,7 @@ class ShapeGraspEnv(gym.Env):
         self._sim_time = 0.0
         self._timings: dict[str, float] = {}
         self._unreachable_viewpoint = False
+        self._skipped_viewpoints: list[int] = []
 
     # ----------------------------------------------------------------------------- episode
     def reset(
@@ -114,6 +114,7 @@ class ShapeGraspEnv(gym.Env):
         if not 0 <= start < len(self._viewpoints):
             raise ValueError(f"viewpoint must be in [0, {len(self._viewpoints) - 1}], got {start}")
         self._viewpoint = start
+        self._skipped_viewpoints = []
         self._attempts = 0
         self._sim_time = 0.0
         self._timings = {"reset_ms": (time.perf_counter() - t0) * 1e3}
@@ -226,13 +227,7 @@ class ShapeGraspEnv(gym.Env):
         cfg = self.config
         scene, sensor = self._scene, self._sensor
         t0 = time.perf_counter()
-        pose = self._viewpoints[self._viewpoint]
-        self._unreachable_viewpoint = False
-        try:
-            frame = observe_from(scene, sensor, pose, self.np_random)
-        except (UnreachableViewpoint, SimulationError):
-            self._unreachable_viewpoint = True
-            frame = sensor.capture(scene.data, self.np_random)
+        frame = self._move_to_viewpoint()
         self._timings["move_ms"] = (time.perf_counter() - t0) * 1e3
         tracker = HypothesisTracker(cfg.perception.tracking)
         perceive_ms = sensor_ms = 0.0
@@ -297,6 +292,26 @@ class ShapeGraspEnv(gym.Env):
         mujoco.mj_forward(model, data)
         self._hold_still(0.5)
 
+    def _move_to_viewpoint(self) -> DepthFrame:
+        """Move the wrist sensor to the current viewpoint and take a frame there.
+
+        A viewpoint the arm cannot reach is skipped for the next one (listed in
+        ``info["skipped_viewpoints"]``); if none of the remaining ones is reachable the frame is
+        taken from where the arm is and ``info["unreachable_viewpoint"]`` says so.
+        """
+        self._unreachable_viewpoint = False
+        for index in range(self._viewpoint, len(self._viewpoints)):
+            try:
+                frame = observe_from(self._scene, self._sensor, self._viewpoints[index],
+                                     self.np_random)
+            except UnreachableViewpoint:
+                self._skipped_viewpoints.append(index)
+                continue
+            self._viewpoint = index
+            return frame
+        self._unreachable_viewpoint = True
+        return self._sensor.capture(self._scene.data, self.np_random)
+
     def _hold_still(self, seconds: float) -> None:
         """Let ``seconds`` of physics pass with the arm servoing where it is."""
         controller = arm.ArmController(self._scene)
@@ -315,6 +330,7 @@ class ShapeGraspEnv(gym.Env):
         info: dict[str, Any] = {
             "viewpoint": self._viewpoint,
             "unreachable_viewpoint": self._unreachable_viewpoint,
+            "skipped_viewpoints": list(self._skipped_viewpoints),
             "candidates": self._table.describe() if self._table is not None else [],
             "objects": [p.spec.name for p in self._placed],
             "objects_remaining": len(self._remaining),
