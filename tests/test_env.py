@@ -248,3 +248,21 @@ def test_unreachable_viewpoints_are_skipped_and_reported() -> None:
     taken = env_u._frame.world_T_camera[:3, 3]
     assert np.linalg.norm(asked - taken) < 0.01
     env.close()
+
+
+def test_clutter_lays_out_five_objects_apart_on_the_table() -> None:
+    """Every seed lays out five objects that come to rest on the table, apart from each other
+    (objects may tip against a neighbour while settling: the paper's clutter touches too)."""
+    env = gym.make("ShapeGrasp-Clutter-v0", **QUICK)
+    (x_lo, x_hi), (y_lo, y_hi) = shapegrasp_env.sim.scene.TABLE_EXTENT_XY
+    for seed in range(8):
+        _, info = env.reset(seed=seed)
+        scene = env.unwrapped._scene
+        assert len(info["objects"]) == 5 and info["objects_remaining"] == 5
+        centres = np.array([scene.object_pos(body) for body in scene.object_bodies])
+        assert (centres[:, 2] > shapegrasp_env.sim.scene.TABLE_TOP_Z).all(), (seed, centres)
+        assert ((centres[:, 0] > x_lo) & (centres[:, 0] < x_hi)).all()
+        assert ((centres[:, 1] > y_lo) & (centres[:, 1] < y_hi)).all()
+        gaps = np.linalg.norm(centres[:, None, :2] - centres[None, :, :2], axis=-1)
+        assert gaps[np.triu_indices(5, 1)].min() > 0.03, (seed, gaps)
+    env.close()

@@ -13,10 +13,19 @@ from shapegrasp_env.sim import placement
 from shapegrasp_env.sim.generator import generate_objects
 from shapegrasp_env.sim.mesh_loader import load_objects_dir
 from shapegrasp_env.sim.object_spec import ObjectSpec
-from shapegrasp_env.sim.objects import get_object, lowest_point, named_objects, object_points
+from shapegrasp_env.sim.objects import (
+    get_object,
+    lowest_point,
+    named_objects,
+    object_points,
+    quat_to_mat,
+)
 from shapegrasp_env.sim.scene import OBJECT_SITE_XY, TABLE_TOP_Z, TRIPOD_TOP_Z, PlacedObject
 
-CLUTTER_RADIUS_M = 0.14  # clutter objects are spread within this radius of the object site
+CLUTTER_RADIUS_M = 0.18  # clutter objects are spread within this half-width of the object site
+CLUTTER_GAP_M = 0.01  # at least this much table between two clutter objects' footprints
+CLUTTER_PLACEMENT_TRIES = 500  # positions tried per object
+CLUTTER_DRAWS = 10  # object sets (or arrangements of named ones) tried per reset
 REST_GAP_M = 0.001  # objects are put this far above the surface, then settle
 
 
@@ -63,8 +72,15 @@ class ObjectPool:
         """The episode's objects in their initial poses."""
         mode = options.get("placement", config.placement)
         if kind == "clutter":
-            chosen = self._choose_many(rng, options.get("object"), config.clutter_objects)
-            return self._spread(chosen, rng, mode)
+            # A draw of objects that does not fit around the site (two plates, say) is drawn
+            # again; objects named in the options are only re-arranged.
+            for attempt in range(CLUTTER_DRAWS):
+                chosen = self._choose_many(rng, options.get("object"), config.clutter_objects)
+                try:
+                    return self._spread(chosen, rng, mode)
+                except ValueError:
+                    if attempt + 1 == CLUTTER_DRAWS:
+                        raise
         name = options.get("object")
         if name is not None and not isinstance(name, str):
             raise ValueError(f"options['object'] must be one object name, got {name!r}")
@@ -90,21 +106,29 @@ class ObjectPool:
     def _spread(
         self, objs: list[ObjectSpec], rng: np.random.Generator, mode: str
     ) -> list[PlacedObject]:
-        """Non-overlapping positions around the object site (rejection sampling on radii)."""
+        """Non-overlapping poses around the object site (rejection sampling on footprints).
+
+        Each try draws an orientation and a position; an object's footprint is the circle
+        around its body origin that holds its table-plane projection in that orientation.
+        """
         placed: list[PlacedObject] = []
-        centres: list[tuple[np.ndarray, float]] = []
+        footprints: list[tuple[np.ndarray, float]] = []
         for i, obj in enumerate(objs):
-            radius = float(np.linalg.norm(object_points(obj), axis=1).max())
-            for _ in range(200):
+            points = object_points(obj)
+            for _ in range(CLUTTER_PLACEMENT_TRIES):
                 xy = np.asarray(OBJECT_SITE_XY) + rng.uniform(
                     -CLUTTER_RADIUS_M, CLUTTER_RADIUS_M, 2
                 )
-                if all(np.linalg.norm(xy - c) > radius + r + 0.01 for c, r in centres):
+                pos, quat = placement.sample_pose(obj, rng, TABLE_TOP_Z, tuple(xy), mode=mode)
+                radius = float(np.linalg.norm((points @ quat_to_mat(quat).T)[:, :2], axis=1).max())
+                if all(np.linalg.norm(xy - c) > radius + r + CLUTTER_GAP_M for c, r in footprints):
                     break
             else:
-                raise ValueError(f"could not place {len(objs)} objects without overlap")
-            pos, quat = placement.sample_pose(obj, rng, TABLE_TOP_Z, tuple(xy), mode=mode)
-            centres.append((xy, radius))
+                raise ValueError(
+                    f"could not place {len(objs)} objects without overlap within "
+                    f"{CLUTTER_RADIUS_M} m of the object site ({obj.name!r} did not fit)"
+                )
+            footprints.append((xy, radius))
             placed.append(PlacedObject(_renamed(obj, f"{obj.name}_{i}"), tuple(pos), tuple(quat)))
         return placed
 

@@ -33,7 +33,7 @@ from shapegrasp_env.sim.hand import HandController
 from shapegrasp_env.sim.sensor import DepthFrame, DepthSensor
 from shapegrasp_env.sim.viewpoints import UnreachableViewpoint, observe_from, paper_viewpoints
 
-MAX_PLACEMENT_TRIES = 5
+MAX_PLACEMENT_TRIES = 20
 
 
 class ShapeGraspEnv(gym.Env):
@@ -140,6 +140,7 @@ class ShapeGraspEnv(gym.Env):
 
             try:
                 placement.settle(scene.model, scene.data, scene.object_bodies, step=servo_step)
+                _check_on_support(scene)
                 return scene
             except placement.SettleError:
                 if attempt + 1 == tries:
@@ -403,6 +404,19 @@ class ShapeGraspEnv(gym.Env):
     def close(self) -> None:
         self._close_scene()
         super().close()
+
+
+def _check_on_support(scene: scene_mod.Scene) -> None:
+    """Raise ``SettleError`` if an object came to rest off its table or tripod (rolled off)."""
+    surface = scene_mod.TRIPOD_TOP_Z if scene.kind == "tripod" else scene_mod.TABLE_TOP_Z
+    (x_lo, x_hi), (y_lo, y_hi) = scene_mod.TABLE_EXTENT_XY
+    for body in scene.object_bodies:
+        x, y, z = scene.object_pos(body)
+        on_table = x_lo <= x <= x_hi and y_lo <= y <= y_hi
+        if z < surface or (scene.kind != "tripod" and not on_table):
+            raise placement.SettleError(
+                f"{body} came to rest off the {scene.kind} at ({x:.2f}, {y:.2f}, {z:.2f}) m"
+            )
 
 
 _COMMON_DOC = """
