@@ -132,3 +132,16 @@ def test_bad_arguments_are_reported(tmp_path: Path, capsys) -> None:
     with pytest.raises(SystemExit):
         main(["--scenario", "kitchen", "--policy", "descriptor", "--episodes", "1", "--seed",
               "0", "--out", str(tmp_path)])
+
+
+def test_console_table_shows_the_run_totals(full_run: Path) -> None:
+    from shapegrasp_env.evaluation.report import console_table
+
+    results = json.loads((full_run / "results.json").read_text())
+    table = console_table(results)
+    row = next(line for line in table.splitlines() if line.startswith("all episodes"))
+    assert row.split()[2:4] == [str(results["episodes"]), str(results["successes"])]
+    for strategy, stats in results["per_strategy"].items():
+        if stats["attempts"]:
+            line = next(x for x in table.splitlines() if x.strip().startswith(f"{strategy} "))
+            assert line.split()[2:4] == [str(stats["attempts"]), str(stats["successes"])]

@@ -11,7 +11,7 @@ from typing import Any
 
 from policies import POLICY_NAMES
 from policies.scripted import DEFAULT_THRESHOLD
-from shapegrasp_env.evaluation.report import write_run_outputs
+from shapegrasp_env.evaluation.report import console_table, write_run_outputs
 from shapegrasp_env.evaluation.runner import (
     ENV_IDS,
     RunSpec,
@@ -128,6 +128,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, FileExistsError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    print(console_table(results))
     lo, hi = results["ci95"]
     print(f"{results['policy']} on {results['scenario']}: {results['successes']}/"
           f"{results['episodes']} = {100 * (results['success_rate'] or 0):.1f} % "

@@ -100,3 +100,18 @@ def render_report(results: dict[str, Any], command: str | None, figs: Sequence[P
     lines += ["", "## Figures", ""]
     lines += [f"![{p.stem}]({p.as_posix()})" for p in figs]
     return "\n".join(lines) + "\n"
+
+
+def console_table(results: dict[str, Any]) -> str:
+    """The run's results as a plain-text table for the terminal."""
+    r = results
+    rows = [("all episodes", r["episodes"], r["successes"], r["success_rate"], r["ci95"])]
+    rows += [(f"  {s} grasps", st["attempts"], st["successes"], st["success_rate"], st["ci95"])
+             for s, st in r["per_strategy"].items() if st["attempts"]]
+    head = f"{'':<22}{'n':>6}{'held':>7}{'rate':>9}   95 % Wilson"
+    lines = [f"{r['policy']} on {r['scenario']}", head, "-" * len(head)]
+    for name, n, k, rate, pair in rows:
+        lines.append(f"{name:<22}{n:>6}{k:>7}{pct(rate):>9}   {ci(pair)}")
+    reasons = ", ".join(f"{k} {v}" for k, v in r["failure_reasons"].items()) or "none"
+    lines += [f"failed grasps: {reasons}", f"episodes with errors (not counted): {r['errors']}"]
+    return "\n".join(lines)
