@@ -1,9 +1,11 @@
 """Env throughput: whole episodes per second, default or fast configuration, 1..W worker processes.
 
 An episode is ``reset`` (scene build, settling, arm to the viewpoint, observation) followed by
-the highest-scoring valid slot's grasp trial (full 10 s hold), or "next viewpoint" while no
-slot is filled. Each worker process owns one env and runs ``episodes // workers`` episodes;
-the figure is episodes finished / wall time of the slowest worker.
+the grasp trial (full 10 s hold) of the highest-scoring filled descriptor slot (sphere,
+cylinder, box, disk; the centroid slot, always scored 1, is left out), or "next viewpoint"
+while none is filled: the descriptor policy's episodes, with no confidence threshold. Each
+worker process owns one env and runs ``episodes // workers`` episodes; the figure is episodes
+finished / wall time of the slowest worker.
 """
 
 from __future__ import annotations
@@ -35,13 +37,14 @@ def run_episodes(scenario: str, fast: bool, seeds: list[int]) -> tuple[int, floa
 
     env = gym.make(f"ShapeGrasp-{scenario.capitalize()}-v0", fast=fast)
     score = CANDIDATE_FEATURES.index("score")
+    n_descriptor_slots = env.unwrapped.n_slots - env.unwrapped.config.slots_per_strategy
     t0 = time.perf_counter()
     for seed in seeds:
         obs, _ = env.reset(seed=seed)
         done = False
         while not done:
             mask = obs["action_mask"].astype(bool)
-            slots = np.flatnonzero(mask[:-1])
+            slots = np.flatnonzero(mask[:n_descriptor_slots])  # centroid slots come last
             if len(slots):
                 action = int(slots[np.argmax(obs["candidates"][slots, score])])
             else:
