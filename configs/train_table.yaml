@@ -1,7 +1,7 @@
 # The README's learned policy: MaskablePPO on the table scenario, trained on 200 generated
 # objects (procedural seed 1), evaluated during training on the 38 named objects (held out).
 scenario: table
-timesteps: 6000     # ~30 min on the 2-core machine (docs/evaluation.md)
+timesteps: 6000     # 17 min alone on the 2-core machine, ~30 min when shared (docs/evaluation.md)
 n_envs: 2
 vec_env: subproc
 seed: 0
