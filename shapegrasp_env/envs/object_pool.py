@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -99,8 +99,8 @@ class ObjectPool:
             if isinstance(names, str):
                 names = [names]
             return [self.by_name(n) for n in names]
-        replace = count > len(self.objects)
-        idx = rng.choice(len(self.objects), size=count, replace=replace)
+        with_replacement = count > len(self.objects)
+        idx = rng.choice(len(self.objects), size=count, replace=with_replacement)
         return [self.objects[int(i)] for i in idx]
 
     def _spread(
@@ -134,8 +134,6 @@ class ObjectPool:
 
 
 def _renamed(obj: ObjectSpec, name: str) -> ObjectSpec:
-    from dataclasses import replace
-
     return replace(obj, name=name)
 
 

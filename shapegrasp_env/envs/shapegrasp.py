@@ -158,7 +158,7 @@ class ShapeGraspEnv(gym.Env):
         self._attempts += 1
         if pregrasp is None:
             outcome_info = {"invalid_action": True, "success": False, "reason": "empty_slot"}
-            terminated, truncated = self._after_attempt(success=False)
+            terminated, truncated = self._after_attempt()
             return self._obs(), 0.0, terminated, truncated, self._info(outcome=outcome_info)
         t0 = time.perf_counter()
         object_body = self._target_body(pregrasp)
@@ -182,7 +182,7 @@ class ShapeGraspEnv(gym.Env):
             self._remaining.remove(outcome.object_body)
             if self.scene_kind == "clutter":
                 self._drop_in_bin(outcome.object_body)
-        terminated, truncated = self._after_attempt(success=outcome.success)
+        terminated, truncated = self._after_attempt()
         return self._obs(), float(outcome.success), terminated, truncated, self._info(outcome_info)
 
     def action_masks(self) -> np.ndarray:
@@ -205,7 +205,7 @@ class ShapeGraspEnv(gym.Env):
             raise ValueError(f"action {action!r} is outside Discrete({self.n_slots + 1})")
         return value
 
-    def _after_attempt(self, success: bool) -> tuple[bool, bool]:
+    def _after_attempt(self) -> tuple[bool, bool]:
         """(terminated, truncated) after a grasp attempt; clutter re-observes the scene."""
         if self.scene_kind != "clutter":
             return True, False
