@@ -16,6 +16,8 @@ import numpy as np
 from shapegrasp_env.perception.camera import CameraIntrinsics
 from shapegrasp_env.perception.vec import cross
 
+_PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))  # second-moment channels
+
 
 @dataclass(frozen=True)
 class SurfaceImage:
@@ -44,27 +46,29 @@ def point_image(depth: np.ndarray, intrinsics: CameraIntrinsics, min_depth: floa
     return points, valid
 
 
-def _window_sums(a: np.ndarray, n: int, axis: int, length: int) -> np.ndarray:
-    """Sums of ``n`` consecutive entries along ``axis`` (1 or 2) at ``length`` offsets.
+def _window_sums(a: np.ndarray, n: int, step: int, length: int) -> np.ndarray:
+    """``out[p] = a[p] + a[p + step] + ... + a[p + (n - 1) step]`` for ``p < length`` of a
+    1-D array.
 
-    Doubling: sums of 1, 2, 4, ... entries each from the previous by one shifted add, then
-    the binary digits of ``n`` combined: log2(n) + popcount(n) adds instead of n - 1.
+    On a flattened C-ordered image, ``step`` = its width sums down the columns and
+    ``step`` = 1 along the rows (where the last ``n - 1`` sums of each row reach into the
+    next: callers drop those). Contiguous 1-D slices run ~4x faster than the column-offset
+    2-D views a row sum would otherwise take. Doubling: sums of 1, 2, 4, ... entries each
+    from the previous by one shifted add, then the binary digits of ``n`` combined:
+    log2(n) + popcount(n) adds instead of n - 1.
     """
-    def part(x: np.ndarray, start: int, size: int) -> np.ndarray:
-        return x[:, start:start + size, :] if axis == 1 else x[:, :, start:start + size]
-
     blocks = [a]
     width = 1
     while width * 2 <= n:
         b = blocks[-1]
-        size = b.shape[axis] - width
-        blocks.append(part(b, 0, size) + part(b, width, size))
+        shift = width * step
+        blocks.append(b[:len(b) - shift] + b[shift:])
         width *= 2
     out = None
     offset = 0
     for level in range(len(blocks) - 1, -1, -1):
         if n & (1 << level):
-            piece = part(blocks[level], offset, length)
+            piece = blocks[level][offset * step:offset * step + length]
             if out is None:
                 out = piece.copy()
             else:
@@ -76,16 +80,30 @@ def _window_sums(a: np.ndarray, n: int, axis: int, length: int) -> np.ndarray:
 def box_mean(channels: np.ndarray, window_px: int) -> np.ndarray:
     """Mean over a ``window_px`` square of every (C, H, W) channel, zeros outside the image.
 
-    Separable window sums by doubling (see ``_window_sums``): for the windows used here
-    faster than ``scipy.ndimage.uniform_filter``, whose pass along the rows is strided.
+    Separable window sums by doubling (see ``_window_sums``), one channel at a time so that
+    the temporaries stay in the CPU cache; faster than ``scipy.ndimage.uniform_filter``,
+    whose pass along the rows is strided.
     """
     c, h, w = channels.shape
     k = window_px // 2
-    padded = np.zeros((c, h + 2 * k, w + 2 * k), dtype=channels.dtype)
-    padded[:, k:k + h, k:k + w] = channels
-    out = _window_sums(_window_sums(padded, window_px, 1, h), window_px, 2, w)
-    out *= np.float32(1.0 / (window_px * window_px))
+    padded = np.zeros((h + 2 * k, w + 2 * k), dtype=channels.dtype)
+    out = np.empty_like(channels)
+    for i in range(c):
+        padded[k:k + h, k:k + w] = channels[i]
+        _padded_box_mean(padded, window_px, out[i])
     return out
+
+
+def _padded_box_mean(padded: np.ndarray, window_px: int, out: np.ndarray) -> None:
+    """``out`` (H, W) = the ``window_px`` box means of an image zero-padded by half a window
+    (``padded``: (H + window_px - 1, W + window_px - 1), C-contiguous)."""
+    h, w = out.shape
+    wp = padded.shape[1]
+    down = _window_sums(padded.reshape(-1), window_px, wp, h * wp)  # (h, wp) column sums
+    box = _window_sums(down, window_px, 1, h * wp - window_px + 1)
+    # row r's first w sums start at r * wp: all within row r (w + window_px - 1 = wp)
+    out[...] = np.lib.stride_tricks.as_strided(box, (h, w), (wp * box.itemsize, box.itemsize))
+    out *= np.float32(1.0 / (window_px * window_px))
 
 
 def symmetric_eig_min(a00, a01, a02, a11, a12, a22):
@@ -141,48 +159,60 @@ def estimate_surface(points: np.ndarray, valid: np.ndarray, window_px: int,
     # centre coordinates on a coarse mean: keeps E[xx] - E[x]^2 well conditioned in float32
     sub = points[::8, ::8][valid[::8, ::8]]
     ref = sub.mean(axis=0) if len(sub) else np.zeros(3, np.float32)
-    # channels: weight, x, y, z, xx, xy, xz, yy, yz, zz
+    # box means of the channels weight, x, y, z, xx, xy, xz, yy, yz, zz (in that order),
+    # each channel written straight into the zero-padded buffer the box sums read
+    weight = valid.astype(np.float32)
+    centred = [(points[..., i] - ref[i]) * weight for i in range(3)]
+    padded = np.zeros((h + 2 * k, w + 2 * k), dtype=np.float32)
+    core = padded[k:k + h, k:k + w]
     ch = np.empty((10, h, w), dtype=np.float32)
-    ch[0] = valid
-    for i in range(3):
-        ch[1 + i] = (points[..., i] - ref[i]) * ch[0]
-    pairs = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
-    for c, (i, j) in enumerate(pairs):
-        np.multiply(ch[1 + i], ch[1 + j], out=ch[4 + c])
-    ch = box_mean(ch, window_px)
-    # everything below on the interior, where a full window and both tangents exist
-    inner = (slice(k, h - k), slice(k, w - k))
+    for c, channel in enumerate([weight, *centred]):
+        core[...] = channel
+        _padded_box_mean(padded, window_px, ch[c])
+    for c, (i, j) in enumerate(_PAIRS):
+        np.multiply(centred[i], centred[j], out=core)
+        _padded_box_mean(padded, window_px, ch[4 + c])
+    # everything below on the interior rows k .. h - k as one contiguous run of flat pixels
+    # (contiguous 1-D operations are several times faster than on 2-D views); the k columns
+    # at either end of each row are outside the interior: computed, then masked
+    lo, hi = k * w, (h - k) * w
+    band = slice(lo, hi)
     inv_full = np.float32(1.0) / np.where(ch[0] > 0, ch[0], np.float32(1.0))
-    sw = ch[0][inner]
-    inv = inv_full[inner]
-    m = [ch[1 + i] * inv_full for i in range(3)]
-    tu = [mi[k:h - k, 2 * k:] - mi[k:h - k, :w - 2 * k] for mi in m]
-    tv = [mi[2 * k:, k:w - k] - mi[:h - 2 * k, k:w - k] for mi in m]
+    flat = ch.reshape(10, -1)
+    m = [flat[1 + i] * inv_full.reshape(-1) for i in range(3)]
+    sw = flat[0, band]
+    inv = inv_full.reshape(-1)[band]
+    tu = [mi[lo + k:hi + k] - mi[lo - k:hi - k] for mi in m]
+    tv = [mi[lo + k * w:hi + k * w] - mi[lo - k * w:hi - k * w] for mi in m]
     nx = tu[1] * tv[2] - tu[2] * tv[1]
     ny = tu[2] * tv[0] - tu[0] * tv[2]
     nz = tu[0] * tv[1] - tu[1] * tv[0]
     norm = np.sqrt(nx * nx + ny * ny + nz * nz)
-    p_in = points[inner]
+    p_in = points.reshape(-1, 3)[band]
     # unit length, facing the camera (origin): n . p < 0
-    scale = np.where(nx * p_in[..., 0] + ny * p_in[..., 1] + nz * p_in[..., 2] > 0,
+    scale = np.where(nx * p_in[:, 0] + ny * p_in[:, 1] + nz * p_in[:, 2] > 0,
                      np.float32(-1.0), np.float32(1.0)) / np.where(norm > 0, norm, 1.0)
     nx, ny, nz = nx * scale, ny * scale, nz * scale
-    mi = [x[inner] for x in m]
+    mi = [x[band] for x in m]
     var = {}
-    for c, (i, j) in enumerate(pairs):
-        var[i, j] = ch[4 + c][inner] * inv - mi[i] * mi[j]
+    for c, (i, j) in enumerate(_PAIRS):
+        var[i, j] = flat[4 + c, band] * inv - mi[i] * mi[j]
     trace = var[0, 0] + var[1, 1] + var[2, 2]
     along = (nx * nx * var[0, 0] + ny * ny * var[1, 1] + nz * nz * var[2, 2]
              + 2.0 * (nx * ny * var[0, 1] + nx * nz * var[0, 2] + ny * nz * var[1, 2]))
-    has_in = valid[inner] & (sw >= min_valid_fraction) & (trace > 1e-12) & (norm > 0)
-    has = np.zeros((h, w), dtype=bool)
-    has[inner] = has_in
-    curvature = np.full((h, w), np.inf, dtype=np.float32)
+    interior_cols = np.zeros(w, dtype=bool)
+    interior_cols[k:w - k] = True
+    has_in = (valid.reshape(-1)[band] & (sw >= min_valid_fraction) & (trace > 1e-12)
+              & (norm > 0) & np.tile(interior_cols, h - 2 * k))
+    has = np.zeros(h * w, dtype=bool)
+    has[band] = has_in
+    curvature = np.full(h * w, np.inf, dtype=np.float32)
     with np.errstate(divide="ignore", invalid="ignore"):
-        curvature[inner] = np.where(has_in, np.maximum(along, 0.0) / trace, np.inf)
-    normal = np.zeros((h, w, 3), dtype=np.float32)
-    normal[inner + (0,)] = nx * has_in
-    normal[inner + (1,)] = ny * has_in
-    normal[inner + (2,)] = nz * has_in
+        curvature[band] = np.where(has_in, np.maximum(along, 0.0) / trace, np.inf)
+    normal = np.zeros((h * w, 3), dtype=np.float32)
+    normal[band, 0] = nx * has_in
+    normal[band, 1] = ny * has_in
+    normal[band, 2] = nz * has_in
+    has, curvature, normal = has.reshape(h, w), curvature.reshape(h, w), normal.reshape(h, w, 3)
     return SurfaceImage(points=points, valid=valid, normals=normal, curvature=curvature,
                         has_normal=has)
