@@ -69,11 +69,19 @@ def _take(a: np.ndarray, idx: np.ndarray) -> np.ndarray:
     return a[np.arange(a.shape[0]), idx]
 
 
+def _components(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """x, y, z of (S, M, 3) as contiguous (S, M) arrays: the (S, K, M) residuals below then
+    run on contiguous memory instead of 3-strided views (about twice as fast)."""
+    return tuple(np.ascontiguousarray(a[..., i]) for i in range(3))
+
+
 def _sphere_residuals(P, N, c, r):
-    v = P[:, None, :, :] - c[:, :, None, :]  # (S, K, M, 3)
-    d = np.sqrt(_dot(v, v))
+    """|distance - r| and the cosine between point normal and radial direction of (S, M)
+    points (``P``, ``N``: their components) against (S, K) spheres: (S, K, M) each."""
+    vx, vy, vz = (p[:, None] - c[:, :, None, i] for i, p in enumerate(P))
+    d = np.sqrt(vx * vx + vy * vy + vz * vz)
     res = np.abs(d - r[..., None])
-    cos_n = _dot(v, N[:, None]) / np.maximum(d, _EPS)
+    cos_n = (vx * N[0][:, None] + vy * N[1][:, None] + vz * N[2][:, None]) / np.maximum(d, _EPS)
     return res, cos_n
 
 
@@ -100,7 +108,8 @@ def fit_spheres(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iteratio
     gap = np.sqrt(_dot(q1 - q2, q1 - q2))
     valid = (den > 1e-4) & (s < 0) & (t < 0) & (gap < 0.5 * r)
     valid &= (r > 0.5 * r_min) & (r < 1.5 * r_max)
-    res, cos_n = _sphere_residuals(P, N, c, r)
+    Pc, Nc = _components(P), _components(N)
+    res, cos_n = _sphere_residuals(Pc, Nc, c, r)
     inl, _ = _score(res, cos_n, tau, cos_t)
     best = _pick(valid, inl)
     mask = _take(inl, best) & _take(valid, best)[:, None]
@@ -129,7 +138,7 @@ def fit_spheres(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iteratio
         step = np.where(enough[:, None], step, 0.0)
         c_fin = c_fin + step[:, :3]
         r_fin = r_fin + step[:, 3]
-    res, cos_n = _sphere_residuals(P, N, c_fin[:, None], r_fin[:, None])
+    res, cos_n = _sphere_residuals(Pc, Nc, c_fin[:, None], r_fin[:, None])
     inl, cost = _score(res[:, 0], cos_n[:, 0], tau, cos_t)
     ok = _take(valid, best) & (r_fin > 0)
     return BatchFit(params={"center": c_fin, "radius": r_fin}, inliers=inl,
@@ -137,11 +146,14 @@ def fit_spheres(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iteratio
 
 
 def _cylinder_residuals(P, N, c, u, r):
-    v = P[:, None, :, :] - c[:, :, None, :]
-    radial = v - _dot(v, u[:, :, None])[..., None] * u[:, :, None]
-    d = np.sqrt(_dot(radial, radial))
+    """As ``_sphere_residuals`` for (S, K) infinite cylinders (axis ``u`` through ``c``)."""
+    vx, vy, vz = (p[:, None] - c[:, :, None, i] for i, p in enumerate(P))
+    ux, uy, uz = (u[:, :, None, i] for i in range(3))
+    along = vx * ux + vy * uy + vz * uz
+    rx, ry, rz = vx - along * ux, vy - along * uy, vz - along * uz
+    d = np.sqrt(rx * rx + ry * ry + rz * rz)
     res = np.abs(d - r[..., None])
-    cos_n = _dot(radial, N[:, None]) / np.maximum(d, _EPS)
+    cos_n = (rx * N[0][:, None] + ry * N[1][:, None] + rz * N[2][:, None]) / np.maximum(d, _EPS)
     return res, cos_n
 
 
@@ -169,7 +181,8 @@ def fit_cylinders(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iterat
     r = -(s + t) / 2
     valid = (sin_a > np.sin(np.radians(8.0))) & (s < 0) & (t < 0)
     valid &= (r > 0.5 * r_min) & (r < 1.5 * r_max)
-    res, cos_n = _cylinder_residuals(P, N, c, u, r)
+    Pc, Nc = _components(P), _components(N)
+    res, cos_n = _cylinder_residuals(Pc, Nc, c, u, r)
     inl, _ = _score(res, cos_n, tau, cos_t)
     best = _pick(valid, inl)
     mask = _take(inl, best) & _take(valid, best)[:, None]
@@ -208,7 +221,7 @@ def fit_cylinders(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iterat
     c_ref = c_b + a[:, None] * e1 + bb[:, None] * e2
     c_fin = np.where(enough[:, None], c_ref, c_b)
     r_fin = np.where(enough, r_ref, r_b)
-    res, cos_n = _cylinder_residuals(P, N, c_fin[:, None], u_fin[:, None], r_fin[:, None])
+    res, cos_n = _cylinder_residuals(Pc, Nc, c_fin[:, None], u_fin[:, None], r_fin[:, None])
     inl, cost = _score(res[:, 0], cos_n[:, 0], tau, cos_t)
     # bound the infinite cylinder by its extreme inliers along the axis
     h = _dot(P - c_fin[:, None], u_fin[:, None])
@@ -230,8 +243,11 @@ def fit_planes(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iteration
     rows = np.arange(S)[:, None]
     i = rng.integers(0, M, size=(S, iterations))
     p0, n0 = P[rows, i], N[rows, i]
-    res = np.abs(_dot(P[:, None] - p0[:, :, None], n0[:, :, None]))
-    cos_n = np.abs(_dot(N[:, None], n0[:, :, None]))
+    (px, py, pz), (nx, ny, nz) = _components(P), _components(N)
+    ax, ay, az = (n0[:, :, None, i] for i in range(3))
+    res = np.abs((px[:, None] - p0[:, :, None, 0]) * ax + (py[:, None] - p0[:, :, None, 1]) * ay
+                 + (pz[:, None] - p0[:, :, None, 2]) * az)
+    cos_n = np.abs(nx[:, None] * ax + ny[:, None] * ay + nz[:, None] * az)
     inl, _ = _score(res, cos_n, tau, cos_t)
     valid = _dot(n0, n0) > 0.5
     best = _pick(valid, inl)
