@@ -99,27 +99,7 @@ def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.nd
     g_max /= cloud.stride * cloud.stride
     view = region.origin / max(np.linalg.norm(region.origin), 1e-9)
 
-    def evaluate(qs: np.ndarray):
-        """Cost, g_points and e_surface for (G, dim) region coordinates."""
-        poses = region.poses(qs)
-        R, t = poses[:, :3, :3], poses[:, :3, 3]
-        local = np.matmul(pts[None] - t[:, None], R)  # (G, n, 3) in the hand frames
-        inside = ((np.abs(local[..., 0]) < rc.volume_half_x)
-                  & (np.abs(local[..., 1]) < rc.volume_half_y)
-                  & (local[..., 2] > -rc.volume_z_behind) & (local[..., 2] < reach))
-        count = inside.sum(axis=1)
-        mean_n = inside.astype(float) @ nrm
-        norm = np.linalg.norm(mean_n, axis=1)
-        e = mean_n / np.maximum(norm, 1e-12)[:, None]
-        align = np.einsum("gi,gi->g", -R[:, :, 2], e) * (count > 0)
-        # a surface seen obliquely yields fewer points: the most it can give is g_max
-        # times the cosine between its normal and the line of sight
-        facing = np.maximum(np.abs(e @ view), 0.2)
-        frac = np.minimum(1.0, count / max(g_max, 1e-9) / facing)
-        dist = region.distances(qs)
-        cost = -rc.weight * frac * align + rc.angle_cost * dist[:, 0] + rc.shift_cost * dist[:, 1]
-        return cost, count, e, g_max * facing
-
+    evaluate = _VolumeObjective(region, pts, nrm, reach, g_max, view, rc)
     bounds = region.bounds
     axes = [np.linspace(lo, hi, rc.grid_steps) if hi > lo else np.array([0.0]) for lo, hi in bounds]
     if len(axes) > 1 and isinstance(prim, CylinderPrimitive):
@@ -133,12 +113,12 @@ def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.nd
         cell = [(hi - lo) / (rc.grid_steps - 1) if hi > lo else 0.0 for lo, hi in bounds]
         local = [(max(lo, q - c), min(hi, q + c))
                  for (lo, hi), q, c in zip(bounds, q0, cell, strict=True)]
-        res = minimize(lambda q: float(evaluate(q[None])[0][0]), q0, method="Powell",
+        res = minimize(evaluate.single_cost, q0, method="Powell",
                        bounds=local, options={"maxfev": rc.local_evaluations, "xtol": 1e-2})
         q_best = res.x if res.fun <= costs.min() else q0
     else:
         q_best = np.zeros(len(bounds))
-    _, count, e, g_max_eff = evaluate(q_best[None])
+    _, count, e, g_max_eff = evaluate.single(q_best)
     pg.pose = region.pose(q_best)
     pg.region_coords = tuple(float(v) for v in q_best)
     pg.g_points = int(count[0])
@@ -149,6 +129,58 @@ def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.nd
     return pg
 
 
+class _VolumeObjective:
+    """The refinement objective over region coordinates (see the module docstring).
+
+    ``__call__`` scores a (G, dim) batch; ``single`` one point, remembered, because Powell
+    starts at the best grid point and the final pose is one it evaluated already.
+    """
+
+    def __init__(self, region, pts: np.ndarray, nrm: np.ndarray, reach: float, g_max: float,
+                 view: np.ndarray, rc) -> None:
+        self.region, self.pts, self.nrm = region, pts, nrm
+        self.pts_t = np.ascontiguousarray(pts.T)
+        self.reach, self.g_max, self.view, self.rc = reach, g_max, view, rc
+        self._memo: dict[bytes, tuple] = {}
+
+    def __call__(self, qs: np.ndarray):
+        """Cost, g_points, e_surface and effective g_maxpoints for (G, dim) coordinates."""
+        rc, region = self.rc, self.region
+        poses = region.poses(qs)
+        R, t = poses[:, :3, :3], poses[:, :3, 3]
+        # (G, 3, n) coordinates in the hand frames, one 2-D product per pose: numpy's stacked
+        # matmul does not call BLAS for these shapes (5x slower, same values)
+        local = np.empty((len(qs), 3, len(self.pts)))
+        for g in range(len(qs)):
+            np.matmul(R[g].T, self.pts_t - t[g][:, None], out=local[g])
+        x, y, z = local[:, 0], local[:, 1], local[:, 2]
+        inside = ((np.abs(x) < rc.volume_half_x) & (np.abs(y) < rc.volume_half_y)
+                  & (z > -rc.volume_z_behind) & (z < self.reach))
+        count = inside.sum(axis=1)
+        mean_n = inside.astype(float) @ self.nrm
+        norm = np.linalg.norm(mean_n, axis=1)
+        e = mean_n / np.maximum(norm, 1e-12)[:, None]
+        align = np.einsum("gi,gi->g", -R[:, :, 2], e) * (count > 0)
+        # a surface seen obliquely yields fewer points: the most it can give is g_max
+        # times the cosine between its normal and the line of sight
+        facing = np.maximum(np.abs(e @ self.view), 0.2)
+        frac = np.minimum(1.0, count / max(self.g_max, 1e-9) / facing)
+        dist = region.distances(qs)
+        cost = -rc.weight * frac * align + rc.angle_cost * dist[:, 0] + rc.shift_cost * dist[:, 1]
+        return cost, count, e, self.g_max * facing
+
+    def single(self, q: np.ndarray) -> tuple:
+        """``self(q[None])``, remembered by the value of ``q``."""
+        q = np.asarray(q, dtype=float)
+        key = q.tobytes()
+        if key not in self._memo:
+            self._memo[key] = self(q[None])
+        return self._memo[key]
+
+    def single_cost(self, q: np.ndarray) -> float:
+        return float(self.single(q)[0][0])
+
+
 def sweep_collisions(poses: np.ndarray, cloud: EnvironmentCloud,
                      config: PerceptionConfig) -> np.ndarray:
     """Colliding points (in 320x240 full-resolution pixel units) of the hand box swept
@@ -157,12 +189,14 @@ def sweep_collisions(poses: np.ndarray, cloud: EnvironmentCloud,
     if len(poses) == 0 or len(cloud.points) == 0:
         return np.zeros(len(poses))
     R, t = poses[:, :3, :3], poses[:, :3, 3]
-    # all hand frames at once: one (n, 3) x (3, 3P) product, minus each origin's coordinates
+    # all hand frames at once: one (3P, 3) x (3, n) product, minus each origin's coordinates;
+    # rows: the x axes of all poses, then the y axes, then the z axes (contiguous (P, n) blocks)
     P = len(poses)
-    axes = R.transpose(1, 0, 2).reshape(3, 3 * P)  # columns: x, y, z of pose 0, then 1, ...
-    offset = np.einsum("pi,pij->pj", t, R).reshape(3 * P)
-    local = (cloud.points @ axes - offset).reshape(-1, P, 3)
-    hit = ((np.abs(local[..., 0]) < ac.half_x) & (np.abs(local[..., 1]) < ac.half_y)
-           & (local[..., 2] > -ac.sweep_length) & (local[..., 2] < ac.front_margin))
-    counts = hit.sum(axis=0) * cloud.pixel_area_scale
+    axes = R.transpose(2, 0, 1).reshape(3 * P, 3)
+    offset = np.einsum("pi,pij->jp", t, R).reshape(3 * P, 1)
+    local = axes @ cloud.points.T - offset
+    x, y, z = local[:P], local[P:2 * P], local[2 * P:]
+    hit = ((np.abs(x) < ac.half_x) & (np.abs(y) < ac.half_y)
+           & (z > -ac.sweep_length) & (z < ac.front_margin))
+    counts = hit.sum(axis=1) * cloud.pixel_area_scale
     return counts
