@@ -44,7 +44,10 @@ def _erode(mask: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class PairTerms:
     """What the predicate compares for every right and down neighbour pair (shared by all
-    threshold sets)."""
+    threshold sets), on the flattened (H * W,) image: entry p of a ``*_right`` array pairs
+    pixel p with p + 1 (entries of the last column pair across rows and are never used),
+    of a ``*_down`` array pixel p with p + W. Flat, because contiguous 1-D operations are
+    several times faster than the column-offset 2-D views of a right neighbour."""
 
     dz_right: np.ndarray  # |z_o - z_p|
     dz_down: np.ndarray
@@ -55,42 +58,54 @@ class PairTerms:
 
 def pair_terms(surface: SurfaceImage, depth_floor: float) -> PairTerms:
     """The neighbour-pair depth differences and normal cosines of one frame."""
-    z = surface.points[..., 2]
-    n = surface.normals
-
-    def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
-
+    w = surface.valid.shape[1]
+    z = surface.points[..., 2].ravel()
+    nx, ny, nz = (surface.normals[..., i].ravel() for i in range(3))
     zf = np.maximum(z, np.float32(depth_floor))
-    return PairTerms(dz_right=np.abs(z[:, :-1] - z[:, 1:]), dz_down=np.abs(z[:-1, :] - z[1:, :]),
-                     cos_right=dot(n[:, :-1], n[:, 1:]), cos_down=dot(n[:-1, :], n[1:, :]),
-                     z_scale=zf * zf)
+    return PairTerms(
+        dz_right=np.abs(z[:-1] - z[1:]), dz_down=np.abs(z[:-w] - z[w:]),
+        cos_right=nx[:-1] * nx[1:] + ny[:-1] * ny[1:] + nz[:-1] * nz[1:],
+        cos_down=nx[:-w] * nx[w:] + ny[:-w] * ny[w:] + nz[:-w] * nz[w:],
+        z_scale=zf * zf)
+
+
+def _component_labels(surface: SurfaceImage, thresholds: ThresholdSet,
+                      terms: PairTerms) -> np.ndarray:
+    """(H * W,) component labels of one segmentation, 0 for pixels in no segment.
+
+    The pixel-pair graph is labelled on a (2H, 2W) grid whose (even, even) cells are
+    pixels and whose cells between two pixels are set when that pair satisfies the
+    predicate; the 4-connected components of that grid (``scipy.ndimage.label``, numbered
+    in raster order) are the flood fill.
+    """
+    h, w = surface.valid.shape
+    node = _erode(surface.has_normal & (surface.curvature < thresholds.t_curvature)).ravel()
+    cos_t = np.float32(np.cos(np.radians(thresholds.t_angle_deg)))
+    t_z = np.float32(thresholds.t_depth) * terms.z_scale
+    right = np.zeros(h * w, dtype=bool)
+    right[:-1] = (node[:-1] & node[1:] & (terms.dz_right < t_z[:-1])
+                  & (terms.cos_right > cos_t))
+    right[w - 1::w] = False  # the last column has no right neighbour
+    down = np.zeros(h * w, dtype=bool)
+    down[:-w] = node[:-w] & node[w:] & (terms.dz_down < t_z[:-w]) & (terms.cos_down > cos_t)
+    grid = np.zeros((h, 2, w, 2), dtype=bool)
+    grid[:, 0, :, 0] = node.reshape(h, w)
+    grid[:, 0, :, 1] = right.reshape(h, w)
+    grid[:, 1, :, 0] = down.reshape(h, w)
+    labels, _ = label(grid.reshape(2 * h, 2 * w))
+    # intp: what bincount and fancy indexing convert to anyway (once here, not per use)
+    return labels.reshape(h, 2, w, 2)[:, 0, :, 0].astype(np.intp).ravel()
 
 
 def segment_image(surface: SurfaceImage, thresholds: ThresholdSet,
                   depth_floor: float = 0.7, terms: PairTerms | None = None) -> np.ndarray:
     """(H, W) int labels of one segmentation; -1 for pixels in no segment.
 
-    The depth threshold grows with z^2 (see ``ThresholdSet``). The pixel-pair graph is
-    labelled on a (2H-1, 2W-1) grid whose even cells are pixels and whose odd cells between
-    two pixels are set when that pair satisfies the predicate; the 4-connected components
-    of that grid (``scipy.ndimage.label``) are the flood fill.
+    The depth threshold grows with z^2 (see ``ThresholdSet``); see ``_component_labels``.
     """
-    h, w = surface.valid.shape
     terms = terms if terms is not None else pair_terms(surface, depth_floor)
-    node = _erode(surface.has_normal & (surface.curvature < thresholds.t_curvature))
-    cos_t = np.float32(np.cos(np.radians(thresholds.t_angle_deg)))
-    t_z = np.float32(thresholds.t_depth) * terms.z_scale
-    right = (node[:, :-1] & node[:, 1:] & (terms.dz_right < t_z[:, :-1])
-             & (terms.cos_right > cos_t))
-    down = (node[:-1, :] & node[1:, :] & (terms.dz_down < t_z[:-1, :])
-            & (terms.cos_down > cos_t))
-    grid = np.zeros((2 * h - 1, 2 * w - 1), dtype=bool)
-    grid[::2, ::2] = node
-    grid[::2, 1::2] = right
-    grid[1::2, ::2] = down
-    labels, _ = label(grid)
-    return labels[::2, ::2].astype(np.int64) - 1
+    labels = _component_labels(surface, thresholds, terms)
+    return labels.reshape(surface.valid.shape).astype(np.int64) - 1
 
 
 def segment_soup(surface: SurfaceImage, threshold_sets: tuple[ThresholdSet, ...],
@@ -103,19 +118,20 @@ def segment_soup(surface: SurfaceImage, threshold_sets: tuple[ThresholdSet, ...]
     previous: list[tuple[np.ndarray, np.ndarray]] = []  # (labels, counts) of earlier sets
     terms = pair_terms(surface, depth_floor)
     for k, thresholds in enumerate(threshold_sets):
-        labels = segment_image(surface, thresholds, depth_floor, terms).ravel()
-        counts = np.bincount(labels + 1)[1:]
-        keep = np.flatnonzero(counts >= min_segment_px)
+        labels = _component_labels(surface, thresholds, terms)  # 0: no segment
+        counts = np.bincount(labels)
+        counts[0] = 0
+        keep = np.flatnonzero(counts >= min_segment_px)  # labels, not indices
         if len(keep) > max_segments:
             keep = np.sort(keep[np.argsort(-counts[keep], kind="stable")[:max_segments]])
         if len(keep) == 0:
             previous.append((labels, counts))
             continue
-        wanted = np.zeros(len(counts) + 1, dtype=bool)
-        wanted[keep + 1] = True
-        inside = np.flatnonzero(wanted[labels + 1])
+        wanted = np.zeros(len(counts), dtype=bool)
+        wanted[keep] = True
+        inside = np.flatnonzero(wanted[labels])
         lab = labels[inside]
-        if len(counts) < np.iinfo(np.int16).max:  # stable sort of small ints is a radix sort
+        if len(counts) <= np.iinfo(np.int16).max:  # stable sort of small ints is a radix sort
             lab = lab.astype(np.int16)
         order = np.argsort(lab, kind="stable")
         lab_sorted = lab[order]
@@ -132,9 +148,10 @@ def segment_soup(surface: SurfaceImage, threshold_sets: tuple[ThresholdSet, ...]
 
 
 def _best_iou(pixels: np.ndarray, labels: np.ndarray, counts: np.ndarray) -> float:
-    """Largest intersection-over-union of a pixel set with the regions of a label image."""
+    """Largest intersection-over-union of a pixel set with the regions of a label image
+    (``labels``: 0 for no region; ``counts``: pixels per label)."""
     other = labels[pixels]
-    other = other[other >= 0]
+    other = other[other > 0]
     if len(other) == 0:
         return 0.0
     inter = np.bincount(other)
