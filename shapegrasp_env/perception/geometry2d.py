@@ -43,29 +43,30 @@ def min_area_rectangle(hull: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
 
 def min_enclosing_circle(xy: np.ndarray) -> tuple[np.ndarray, float]:
     """Smallest circle holding all (n, 2) points (Welzl's incremental algorithm, deterministic
-    order; meant for hull vertices, so n is small: plain floats beat numpy here)."""
-    pts = [(float(x), float(y)) for x, y in xy]
-
-    def inside(p, c, r):
-        return math.hypot(p[0] - c[0], p[1] - c[1]) <= r * (1 + 1e-9) + 1e-15
-
-    c, r = pts[0], 0.0
-    for i in range(1, len(pts)):
-        if inside(pts[i], c, r):
+    order; meant for hull vertices, so n is small: plain floats beat numpy here, and the
+    containment test is inlined because a function call per test doubled the time)."""
+    xs = [float(x) for x in xy[:, 0]]
+    ys = [float(y) for y in xy[:, 1]]
+    hypot = math.hypot
+    cx, cy, r = xs[0], ys[0], 0.0
+    for i in range(1, len(xs)):
+        xi, yi = xs[i], ys[i]
+        if hypot(xi - cx, yi - cy) <= r * (1 + 1e-9) + 1e-15:
             continue
-        c, r = pts[i], 0.0
+        cx, cy, r = xi, yi, 0.0
         for j in range(i):
-            if inside(pts[j], c, r):
+            xj, yj = xs[j], ys[j]
+            if hypot(xj - cx, yj - cy) <= r * (1 + 1e-9) + 1e-15:
                 continue
-            c = ((pts[i][0] + pts[j][0]) / 2, (pts[i][1] + pts[j][1]) / 2)
-            r = math.hypot(pts[i][0] - c[0], pts[i][1] - c[1])
+            cx, cy = (xi + xj) / 2, (yi + yj) / 2
+            r = hypot(xi - cx, yi - cy)
             for k in range(j):
-                if inside(pts[k], c, r):
+                if hypot(xs[k] - cx, ys[k] - cy) <= r * (1 + 1e-9) + 1e-15:
                     continue
-                cc = _circumcircle(pts[i], pts[j], pts[k])
+                cc = _circumcircle((xi, yi), (xj, yj), (xs[k], ys[k]))
                 if cc is not None:
-                    c, r = cc
-    return np.array(c, dtype=float), float(r)
+                    (cx, cy), r = cc
+    return np.array((cx, cy), dtype=float), float(r)
 
 
 def _circumcircle(a, b, c):
