@@ -59,10 +59,38 @@ def _score(res: np.ndarray, cos_n: np.ndarray, tau: float, cos_t: float):
     return good, eff * eff
 
 
+def _inliers(res: np.ndarray, cos_n: np.ndarray, tau: float, cos_t: float) -> np.ndarray:
+    """The inlier mask of ``_score`` alone (what hypothesis selection needs)."""
+    return (res < tau) & (cos_n > cos_t)
+
+
 def _pick(valid: np.ndarray, inl: np.ndarray) -> np.ndarray:
     """Index of the hypothesis with most inliers per segment (invalid ones count -1)."""
     counts = np.where(valid, inl.sum(axis=-1), -1)
     return np.argmax(counts, axis=1)
+
+
+def _pick_valid(valid: np.ndarray, inl_valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``_pick`` when only the valid hypotheses were scored: ``inl_valid`` (V, M) holds the
+    inlier masks of ``valid``'s True entries in row-major order. Returns the index per
+    segment and its (S, M) inlier mask (all False where a segment has no valid one)."""
+    S, K = valid.shape
+    counts = np.full((S, K), -1, dtype=np.intp)
+    counts[valid] = inl_valid.sum(axis=1)
+    best = np.argmax(counts, axis=1)
+    row = np.full((S, K), -1, dtype=np.intp)
+    row[valid] = np.arange(len(inl_valid))
+    row = row[np.arange(S), best]
+    mask = np.zeros((S, inl_valid.shape[1]), dtype=bool)
+    mask[row >= 0] = inl_valid[row[row >= 0]]
+    return best, mask
+
+
+def _valid_points(P, N, valid: np.ndarray):
+    """The point / normal components ((V, M) each) of the segment of every valid hypothesis
+    (row-major order): residuals are then computed for valid hypotheses only."""
+    seg = np.nonzero(valid)[0]
+    return tuple(p[seg] for p in P), tuple(n[seg] for n in N)
 
 
 def _take(a: np.ndarray, idx: np.ndarray) -> np.ndarray:
@@ -76,12 +104,12 @@ def _components(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _sphere_residuals(P, N, c, r):
-    """|distance - r| and the cosine between point normal and radial direction of (S, M)
-    points (``P``, ``N``: their components) against (S, K) spheres: (S, K, M) each."""
-    vx, vy, vz = (p[:, None] - c[:, :, None, i] for i, p in enumerate(P))
+    """|distance - r| and the cosine between point normal and radial direction of (H, M)
+    points (``P``, ``N``: their components) against H spheres (``c``: (H, 3)): (H, M)."""
+    vx, vy, vz = (p - c[:, None, i] for i, p in enumerate(P))
     d = np.sqrt(vx * vx + vy * vy + vz * vz)
-    res = np.abs(d - r[..., None])
-    cos_n = (vx * N[0][:, None] + vy * N[1][:, None] + vz * N[2][:, None]) / np.maximum(d, _EPS)
+    res = np.abs(d - r[:, None])
+    cos_n = (vx * N[0] + vy * N[1] + vz * N[2]) / np.maximum(d, _EPS)
     return res, cos_n
 
 
@@ -109,10 +137,9 @@ def fit_spheres(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iteratio
     valid = (den > 1e-4) & (s < 0) & (t < 0) & (gap < 0.5 * r)
     valid &= (r > 0.5 * r_min) & (r < 1.5 * r_max)
     Pc, Nc = _components(P), _components(N)
-    res, cos_n = _sphere_residuals(Pc, Nc, c, r)
-    inl, _ = _score(res, cos_n, tau, cos_t)
-    best = _pick(valid, inl)
-    mask = _take(inl, best) & _take(valid, best)[:, None]
+    Pv, Nv = _valid_points(Pc, Nc, valid)
+    inl = _inliers(*_sphere_residuals(Pv, Nv, c[valid], r[valid]), tau, cos_t)
+    best, mask = _pick_valid(valid, inl)
     # algebraic refinement on the inliers: |p|^2 = 2 c.p + (r^2 - |c|^2)
     A = np.concatenate([2 * P, np.ones((S, M, 1))], axis=2)
     y = _dot(P, P)
@@ -138,22 +165,22 @@ def fit_spheres(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iteratio
         step = np.where(enough[:, None], step, 0.0)
         c_fin = c_fin + step[:, :3]
         r_fin = r_fin + step[:, 3]
-    res, cos_n = _sphere_residuals(Pc, Nc, c_fin[:, None], r_fin[:, None])
-    inl, cost = _score(res[:, 0], cos_n[:, 0], tau, cos_t)
+    res, cos_n = _sphere_residuals(Pc, Nc, c_fin, r_fin)
+    inl, cost = _score(res, cos_n, tau, cos_t)
     ok = _take(valid, best) & (r_fin > 0)
     return BatchFit(params={"center": c_fin, "radius": r_fin}, inliers=inl,
                     inlier_ratio=inl.mean(axis=1), cost=cost.mean(axis=1), ok=ok)
 
 
 def _cylinder_residuals(P, N, c, u, r):
-    """As ``_sphere_residuals`` for (S, K) infinite cylinders (axis ``u`` through ``c``)."""
-    vx, vy, vz = (p[:, None] - c[:, :, None, i] for i, p in enumerate(P))
-    ux, uy, uz = (u[:, :, None, i] for i in range(3))
+    """As ``_sphere_residuals`` for H infinite cylinders (axis ``u`` through ``c``)."""
+    vx, vy, vz = (p - c[:, None, i] for i, p in enumerate(P))
+    ux, uy, uz = (u[:, None, i] for i in range(3))
     along = vx * ux + vy * uy + vz * uz
     rx, ry, rz = vx - along * ux, vy - along * uy, vz - along * uz
     d = np.sqrt(rx * rx + ry * ry + rz * rz)
-    res = np.abs(d - r[..., None])
-    cos_n = (rx * N[0][:, None] + ry * N[1][:, None] + rz * N[2][:, None]) / np.maximum(d, _EPS)
+    res = np.abs(d - r[:, None])
+    cos_n = (rx * N[0] + ry * N[1] + rz * N[2]) / np.maximum(d, _EPS)
     return res, cos_n
 
 
@@ -182,10 +209,9 @@ def fit_cylinders(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iterat
     valid = (sin_a > np.sin(np.radians(8.0))) & (s < 0) & (t < 0)
     valid &= (r > 0.5 * r_min) & (r < 1.5 * r_max)
     Pc, Nc = _components(P), _components(N)
-    res, cos_n = _cylinder_residuals(Pc, Nc, c, u, r)
-    inl, _ = _score(res, cos_n, tau, cos_t)
-    best = _pick(valid, inl)
-    mask = _take(inl, best) & _take(valid, best)[:, None]
+    Pv, Nv = _valid_points(Pc, Nc, valid)
+    inl = _inliers(*_cylinder_residuals(Pv, Nv, c[valid], u[valid], r[valid]), tau, cos_t)
+    best, mask = _pick_valid(valid, inl)
     u_b, c_b, r_b = _take(u, best), _take(c, best), _take(r, best)
     w = mask.astype(float)
     enough = mask.sum(axis=1) >= 8
@@ -221,8 +247,8 @@ def fit_cylinders(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iterat
     c_ref = c_b + a[:, None] * e1 + bb[:, None] * e2
     c_fin = np.where(enough[:, None], c_ref, c_b)
     r_fin = np.where(enough, r_ref, r_b)
-    res, cos_n = _cylinder_residuals(Pc, Nc, c_fin[:, None], u_fin[:, None], r_fin[:, None])
-    inl, cost = _score(res[:, 0], cos_n[:, 0], tau, cos_t)
+    res, cos_n = _cylinder_residuals(Pc, Nc, c_fin, u_fin, r_fin)
+    inl, cost = _score(res, cos_n, tau, cos_t)
     # bound the infinite cylinder by its extreme inliers along the axis
     h = _dot(P - c_fin[:, None], u_fin[:, None])
     has = inl.any(axis=1)
@@ -248,7 +274,7 @@ def fit_planes(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iteration
     res = np.abs((px[:, None] - p0[:, :, None, 0]) * ax + (py[:, None] - p0[:, :, None, 1]) * ay
                  + (pz[:, None] - p0[:, :, None, 2]) * az)
     cos_n = np.abs(nx[:, None] * ax + ny[:, None] * ay + nz[:, None] * az)
-    inl, _ = _score(res, cos_n, tau, cos_t)
+    inl = _inliers(res, cos_n, tau, cos_t)
     valid = _dot(n0, n0) > 0.5
     best = _pick(valid, inl)
     mask = _take(inl, best)
