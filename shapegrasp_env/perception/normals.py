@@ -64,16 +64,17 @@ def _window_sums(a: np.ndarray, n: int, step: int, length: int) -> np.ndarray:
         shift = width * step
         blocks.append(b[:len(b) - shift] + b[shift:])
         width *= 2
-    out = None
+    pieces = []
     offset = 0
     for level in range(len(blocks) - 1, -1, -1):
         if n & (1 << level):
-            piece = blocks[level][offset * step:offset * step + length]
-            if out is None:
-                out = piece.copy()
-            else:
-                out += piece
+            pieces.append(blocks[level][offset * step:offset * step + length])
             offset += 1 << level
+    if len(pieces) == 1:
+        return pieces[0].copy()
+    out = pieces[0] + pieces[1]
+    for piece in pieces[2:]:
+        out += piece
     return out
 
 
@@ -102,8 +103,8 @@ def _padded_box_mean(padded: np.ndarray, window_px: int, out: np.ndarray) -> Non
     down = _window_sums(padded.reshape(-1), window_px, wp, h * wp)  # (h, wp) column sums
     box = _window_sums(down, window_px, 1, h * wp - window_px + 1)
     # row r's first w sums start at r * wp: all within row r (w + window_px - 1 = wp)
-    out[...] = np.lib.stride_tricks.as_strided(box, (h, w), (wp * box.itemsize, box.itemsize))
-    out *= np.float32(1.0 / (window_px * window_px))
+    rows = np.lib.stride_tricks.as_strided(box, (h, w), (wp * box.itemsize, box.itemsize))
+    np.multiply(rows, np.float32(1.0 / (window_px * window_px)), out=out)
 
 
 def symmetric_eig_min(a00, a01, a02, a11, a12, a22):
