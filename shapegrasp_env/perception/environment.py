@@ -20,7 +20,7 @@ Both look at the depth points around a pre-grasp, in the camera frame:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import minimize
@@ -42,6 +42,10 @@ class EnvironmentCloud:
     stride: int
     pixel_area_scale: float  # full-res pixels per cloud point, normalised to 320 px width
     f2: float  # fx * fy
+    points_t: np.ndarray = field(init=False, repr=False)  # (3, n): contiguous coordinates
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "points_t", np.ascontiguousarray(self.points.T))
 
 
 def environment_cloud(surface: SurfaceImage, stride: int, fx: float, fy: float) -> EnvironmentCloud:
@@ -83,8 +87,8 @@ def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.nd
     radius = np.sqrt(rc.volume_half_x**2 + rc.volume_half_y**2 + reach**2)
     if isinstance(prim, CylinderPrimitive):
         radius += prim.height / 2
-    v = cloud.points - region.origin
-    near = (v[:, 0] ** 2 + v[:, 1] ** 2 + v[:, 2] ** 2) < radius * radius
+    x, y, z = (cloud.points_t[i] - region.origin[i] for i in range(3))
+    near = (x ** 2 + y ** 2 + z ** 2) < radius * radius
     if not near.any():
         return pg
     pts, nrm = cloud.points[near], cloud.normals[near]
@@ -194,7 +198,7 @@ def sweep_collisions(poses: np.ndarray, cloud: EnvironmentCloud,
     P = len(poses)
     axes = R.transpose(2, 0, 1).reshape(3 * P, 3)
     offset = np.einsum("pi,pij->jp", t, R).reshape(3 * P, 1)
-    local = axes @ cloud.points.T - offset
+    local = axes @ cloud.points_t - offset
     x, y, z = local[:P], local[P:2 * P], local[2 * P:]
     hit = ((np.abs(x) < ac.half_x) & (np.abs(y) < ac.half_y)
            & (z > -ac.sweep_length) & (z < ac.front_margin))
