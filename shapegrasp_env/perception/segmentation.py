@@ -127,24 +127,37 @@ def segment_soup(surface: SurfaceImage, threshold_sets: tuple[ThresholdSet, ...]
         if len(keep) == 0:
             previous.append((labels, counts))
             continue
-        wanted = np.zeros(len(counts), dtype=bool)
-        wanted[keep] = True
-        inside = np.flatnonzero(wanted[labels])
-        lab = labels[inside]
-        if len(counts) <= np.iinfo(np.int16).max:  # stable sort of small ints is a radix sort
-            lab = lab.astype(np.int16)
-        order = np.argsort(lab, kind="stable")
-        lab_sorted = lab[order]
-        pix_sorted = inside[order]
-        starts = np.flatnonzero(np.r_[True, lab_sorted[1:] != lab_sorted[:-1]])
-        ends = np.r_[starts[1:], len(lab_sorted)]
-        for s, e in zip(starts, ends, strict=True):
-            pixels = pix_sorted[s:e]
+        pixels_of = _pixels_by_label(labels, counts, keep)
+        for lab in keep:
+            pixels = pixels_of[int(lab)]
             if any(_best_iou(pixels, pl, pc) >= duplicate_iou for pl, pc in previous):
                 continue
             segments.append(Segment(pixels=pixels, threshold_set=k, segment_id=len(segments)))
         previous.append((labels, counts))
     return segments
+
+
+def _pixels_by_label(labels: np.ndarray, counts: np.ndarray,
+                     keep: np.ndarray) -> dict[int, np.ndarray]:
+    """The sorted flat pixel indices of every label in ``keep``: a scan of the image each for
+    the few labels covering more than an eighth of it (a table top), one stable sort for the
+    pixels of all others."""
+    large = counts[keep] > len(labels) // 8
+    out = {int(lab): np.flatnonzero(labels == lab) for lab in keep[large]}
+    small = keep[~large]
+    if len(small):
+        wanted = np.zeros(len(counts), dtype=bool)
+        wanted[small] = True
+        inside = np.flatnonzero(wanted[labels])
+        lab = labels[inside]
+        if len(counts) <= np.iinfo(np.int16).max:  # stable sort of small ints is a radix sort
+            lab = lab.astype(np.int16)
+        order = np.argsort(lab, kind="stable")
+        pix_sorted = inside[order]
+        ends = np.cumsum(counts[small])
+        for lab, e, n in zip(small, ends, counts[small], strict=True):
+            out[int(lab)] = pix_sorted[e - n:e]
+    return out
 
 
 def _best_iou(pixels: np.ndarray, labels: np.ndarray, counts: np.ndarray) -> float:
