@@ -55,11 +55,14 @@ def estimate_support(points: np.ndarray, valid: np.ndarray, config: PerceptionCo
     when no plane holds ``centroid.min_support_fraction`` of a sample of the points."""
     cc = config.centroid
     step = max(1, points.shape[1] // 160)  # a strided view first: cheap at any resolution
-    flat = points[::step, ::step][valid[::step, ::step]]
-    if len(flat) < 3:
+    coarse = valid[::step, ::step]
+    candidates = np.flatnonzero(coarse)  # the valid points of the strided view, in order
+    if len(candidates) < 3:
         return None
-    sample = flat[rng.integers(0, len(flat), size=min(len(flat), cc.sample_points))]
-    sample = sample.astype(np.float64)
+    pick = candidates[rng.integers(0, len(candidates),
+                                   size=min(len(candidates), cc.sample_points))]
+    rows, cols = np.divmod(pick, coarse.shape[1])
+    sample = points[rows * step, cols * step].astype(np.float64)
     plane = support_plane(sample, rng, cc.plane_iterations, cc.plane_distance)
     if plane is None:
         return None

@@ -195,27 +195,26 @@ def _suppress_duplicate_primitives(hyps: list[Hypothesis], dist: float = 0.02,
 
 def _suppress_duplicates(pgs: list[PreGrasp], dist: float = 0.015,
                          angle_deg: float = 15.0) -> list[PreGrasp]:
-    """Keep the best of near-identical pre-grasps (the soup's threshold sets overlap)."""
+    """Keep the best of near-identical pre-grasps (the soup's threshold sets overlap): a
+    pre-grasp is dropped when an earlier kept one has its strategy, a palm within ``dist``
+    and approach (and, unless spherical, closing axis) within ``angle_deg``."""
+    if len(pgs) < 2:
+        return list(pgs)
     cos_t = np.cos(np.radians(angle_deg))
-    kept: list[PreGrasp] = []
-    pos = np.empty((len(pgs), 3))
-    zs = np.empty((len(pgs), 3))
-    ys = np.empty((len(pgs), 3))
-    strat: list[str] = []
-    for p in pgs:
-        n = len(kept)
-        if n:
-            same = np.array([s == p.strategy for s in strat])
-            close = np.linalg.norm(pos[:n] - p.position, axis=1) < dist
-            aligned = zs[:n] @ p.pose[:3, 2] > cos_t
-            if p.preshape != "spherical":
-                aligned &= ys[:n] @ p.pose[:3, 1] > cos_t
-            if np.any(same & close & aligned):
-                continue
-        pos[n], zs[n], ys[n] = p.position, p.pose[:3, 2], p.pose[:3, 1]
-        strat.append(p.strategy)
-        kept.append(p)
-    return kept
+    pos = np.array([p.position for p in pgs])
+    zs = np.array([p.pose[:3, 2] for p in pgs])
+    ys = np.array([p.pose[:3, 1] for p in pgs])
+    strategy = np.array([p.strategy for p in pgs])
+    spherical = np.array([p.preshape == "spherical" for p in pgs])
+    # duplicate[i, j]: pre-grasp i repeats pre-grasp j
+    duplicate = ((strategy[:, None] == strategy[None])
+                 & (np.linalg.norm(pos[:, None] - pos[None], axis=2) < dist)
+                 & (zs @ zs.T > cos_t) & ((ys @ ys.T > cos_t) | spherical[:, None]))
+    kept: list[int] = []
+    for i in range(len(pgs)):
+        if not kept or not duplicate[i, kept].any():
+            kept.append(i)
+    return [pgs[i] for i in kept]
 
 
 def _to_world(p: PreGrasp, T: np.ndarray) -> PreGrasp:
