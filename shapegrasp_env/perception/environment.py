@@ -133,6 +133,9 @@ def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.nd
     return pg
 
 
+_SWEEP_POSES = 8  # poses per product in sweep_collisions
+
+
 class _VolumeObjective:
     """The refinement objective over region coordinates (see the module docstring).
 
@@ -192,15 +195,19 @@ def sweep_collisions(poses: np.ndarray, cloud: EnvironmentCloud,
     ac = config.accessibility
     if len(poses) == 0 or len(cloud.points) == 0:
         return np.zeros(len(poses))
-    R, t = poses[:, :3, :3], poses[:, :3, 3]
-    # all hand frames at once: one (3P, 3) x (3, n) product, minus each origin's coordinates;
-    # rows: the x axes of all poses, then the y axes, then the z axes (contiguous (P, n) blocks)
-    P = len(poses)
-    axes = R.transpose(2, 0, 1).reshape(3 * P, 3)
-    offset = np.einsum("pi,pij->jp", t, R).reshape(3 * P, 1)
-    local = axes @ cloud.points_t - offset
-    x, y, z = local[:P], local[P:2 * P], local[2 * P:]
-    hit = ((np.abs(x) < ac.half_x) & (np.abs(y) < ac.half_y)
-           & (z > -ac.sweep_length) & (z < ac.front_margin))
-    counts = hit.sum(axis=1) * cloud.pixel_area_scale
+    counts = np.empty(len(poses))
+    # a few hand frames at a time (the products stay in the CPU cache): one (3p, 3) x (3, n)
+    # product, minus each origin's coordinates; rows: the x axes of the p poses, then their
+    # y axes, then their z axes (contiguous (p, n) blocks)
+    for start in range(0, len(poses), _SWEEP_POSES):
+        chunk = poses[start:start + _SWEEP_POSES]
+        R, t = chunk[:, :3, :3], chunk[:, :3, 3]
+        p = len(chunk)
+        axes = R.transpose(2, 0, 1).reshape(3 * p, 3)
+        offset = np.einsum("pi,pij->jp", t, R).reshape(3 * p, 1)
+        local = axes @ cloud.points_t - offset
+        x, y, z = local[:p], local[p:2 * p], local[2 * p:]
+        hit = ((np.abs(x) < ac.half_x) & (np.abs(y) < ac.half_y)
+               & (z > -ac.sweep_length) & (z < ac.front_margin))
+        counts[start:start + p] = hit.sum(axis=1) * cloud.pixel_area_scale
     return counts
