@@ -19,6 +19,8 @@ from shapegrasp_env.perception.vec import cross
 # pixels per run of the per-pixel stage: short runs keep its ~20 float32 temporaries near the
 # CPU cache (at 640x480 ~25 % faster than one run; no difference at 320x240)
 _RUN_PX = 32768
+# padded pixels per strip of the box sums (the strip's sums stay in the CPU cache)
+_BOX_STRIP_PX = 32768
 _PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))  # second-moment channels
 
 
@@ -103,11 +105,17 @@ def _padded_box_mean(padded: np.ndarray, window_px: int, out: np.ndarray) -> Non
     (``padded``: (H + window_px - 1, W + window_px - 1), C-contiguous)."""
     h, w = out.shape
     wp = padded.shape[1]
-    down = _window_sums(padded.reshape(-1), window_px, wp, h * wp)  # (h, wp) column sums
-    box = _window_sums(down, window_px, 1, h * wp - window_px + 1)
-    # row r's first w sums start at r * wp: all within row r (w + window_px - 1 = wp)
-    rows = np.lib.stride_tricks.as_strided(box, (h, w), (wp * box.itemsize, box.itemsize))
-    np.multiply(rows, np.float32(1.0 / (window_px * window_px)), out=out)
+    scale = np.float32(1.0 / (window_px * window_px))
+    strip = max(1, _BOX_STRIP_PX // wp)  # output rows per strip (each strip fits the cache)
+    for r0 in range(0, h, strip):
+        r1 = min(r0 + strip, h)
+        n = r1 - r0
+        src = padded[r0:r1 + window_px - 1].reshape(-1)
+        down = _window_sums(src, window_px, wp, n * wp)  # (n, wp) column sums
+        box = _window_sums(down, window_px, 1, n * wp - window_px + 1)
+        # row r's first w sums start at r * wp: all within row r (w + window_px - 1 = wp)
+        rows = np.lib.stride_tricks.as_strided(box, (n, w), (wp * box.itemsize, box.itemsize))
+        np.multiply(rows, scale, out=out[r0:r1])
 
 
 def symmetric_eig_min(a00, a01, a02, a11, a12, a22):
