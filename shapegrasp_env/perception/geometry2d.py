@@ -25,10 +25,12 @@ def min_area_rectangle(hull: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
     Returns centre (2,), axes (2, 2) with the rectangle's unit edge directions as columns,
     and the side lengths (2,) along those axes.
     """
-    edges = np.roll(hull, -1, axis=0) - hull
+    edges = np.concatenate((hull[1:], hull[:1])) - hull
     lengths = np.linalg.norm(edges, axis=1)
-    edges = edges[lengths > 1e-12] / lengths[lengths > 1e-12, None]
-    normals = np.stack([-edges[:, 1], edges[:, 0]], axis=1)
+    proper = lengths > 1e-12
+    edges = edges[proper] / lengths[proper, None]
+    normals = np.empty_like(edges)
+    normals[:, 0], normals[:, 1] = -edges[:, 1], edges[:, 0]
     a = hull @ edges.T  # (V, E) coordinates along each edge direction
     b = hull @ normals.T
     spans_a = a.max(axis=0) - a.min(axis=0)

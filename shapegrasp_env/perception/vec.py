@@ -9,6 +9,11 @@ def cross(a, b) -> np.ndarray:
     """``np.cross`` for (..., 3) arrays (or 3-sequences), broadcasting."""
     a = np.asarray(a, dtype=float) if not isinstance(a, np.ndarray) else a
     b = np.asarray(b, dtype=float) if not isinstance(b, np.ndarray) else b
+    if a.shape == b.shape == (3,) and a.dtype == b.dtype == np.float64:
+        # two 3-vectors: Python floats round each product and difference as numpy does
+        a0, a1, a2 = a.tolist()
+        b0, b1, b2 = b.tolist()
+        return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
     out = np.empty(np.broadcast_shapes(a.shape, b.shape), dtype=np.result_type(a, b))
     out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
     out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
