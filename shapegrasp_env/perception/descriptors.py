@@ -38,7 +38,7 @@ from shapegrasp_env.perception.primitives import (
     SpherePrimitive,
 )
 from shapegrasp_env.perception.segmentation import Segment
-from shapegrasp_env.perception.vec import cross
+from shapegrasp_env.perception.vec import cross, norm
 
 
 @dataclass(frozen=True)
@@ -143,7 +143,7 @@ def describe(surface: SurfaceImage, segments: list[Segment], intrinsics: CameraI
             c, u = cyl.params["center"][i], cyl.params["axis"][i]
             r, h = float(cyl.params["radius"][i]), float(cyl.params["height"][i])
             cc = config.cylinder
-            view = c / max(np.linalg.norm(c), 1e-9)
+            view = c / max(norm(c), 1e-9)
             sin_a = float(np.sqrt(max(0.0, 1.0 - (view @ u) ** 2)))
             if (cc.min_radius <= r <= cc.max_radius and cc.min_height <= h <= cc.max_height
                     and c[2] > 0 and sin_a >= np.sin(np.radians(cc.min_view_angle_deg))):
@@ -208,7 +208,7 @@ def _planar(surface: SurfaceImage, seg: Segment, point: np.ndarray, normal: np.n
                 window_px // 2 + 1, config.segmentation.edge_curvature)
     helper = np.array([1.0, 0, 0]) if abs(normal[0]) < 0.9 else np.array([0, 1.0, 0])
     e1 = cross(normal, helper)
-    e1 /= np.linalg.norm(e1)
+    e1 /= norm(e1)
     e2 = cross(normal, e1)
     xy = np.stack([(pts - point) @ e1, (pts - point) @ e2], axis=1)
     hull = convex_hull(xy)
@@ -224,7 +224,7 @@ def _planar(surface: SurfaceImage, seg: Segment, point: np.ndarray, normal: np.n
                    face_area: float) -> FitQuality:
         # visibility as for the curved descriptors: the (grown) segment must cover the face
         # it claims, seen from the camera; rejects thin strips grown into wide rectangles
-        view = center / max(np.linalg.norm(center), 1e-9)
+        view = center / max(norm(center), 1e-9)
         expected = face_area * abs(float(view @ normal)) * f2 / max(center[2], 1e-6) ** 2
         vis = len(pts) / max(expected, 1e-9)
         v = float(np.clip(vis / config.ransac.visibility_full, 0.0, 1.0))

@@ -29,6 +29,7 @@ from shapegrasp_env.perception.config import PerceptionConfig
 from shapegrasp_env.perception.normals import SurfaceImage
 from shapegrasp_env.perception.pregrasp import PreGrasp
 from shapegrasp_env.perception.primitives import CylinderPrimitive, SpherePrimitive
+from shapegrasp_env.perception.vec import norm
 
 
 @dataclass(frozen=True)
@@ -101,7 +102,7 @@ def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.nd
     z_mid = max(float(region.origin[2]), 0.05)
     g_max = (4 * rc.volume_half_x * rc.volume_half_y) * cloud.f2 / (z_mid * z_mid)
     g_max /= cloud.stride * cloud.stride
-    view = region.origin / max(np.linalg.norm(region.origin), 1e-9)
+    view = region.origin / max(norm(region.origin), 1e-9)
 
     evaluate = _VolumeObjective(region, pts, nrm, reach, g_max, view, rc)
     bounds = region.bounds
@@ -165,8 +166,8 @@ class _VolumeObjective:
                   & (z > -rc.volume_z_behind) & (z < self.reach))
         count = inside.sum(axis=1)
         mean_n = inside.astype(float) @ self.nrm
-        norm = np.linalg.norm(mean_n, axis=1)
-        e = mean_n / np.maximum(norm, 1e-12)[:, None]
+        length = np.linalg.norm(mean_n, axis=1)
+        e = mean_n / np.maximum(length, 1e-12)[:, None]
         align = np.einsum("gi,gi->g", -R[:, :, 2], e) * (count > 0)
         # a surface seen obliquely yields fewer points: the most it can give is g_max
         # times the cosine between its normal and the line of sight

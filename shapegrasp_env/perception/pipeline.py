@@ -25,6 +25,7 @@ from shapegrasp_env.perception.inputs import check_inputs
 from shapegrasp_env.perception.normals import estimate_surface, point_image
 from shapegrasp_env.perception.pregrasp import PreGrasp, Region, pregrasps_for
 from shapegrasp_env.perception.segmentation import segment_soup
+from shapegrasp_env.perception.vec import norm
 
 
 @dataclass
@@ -182,7 +183,7 @@ def _suppress_duplicate_primitives(hyps: list[Hypothesis], dist: float = 0.02,
         dup = False
         for k in kept:
             q = k.primitive
-            if q.kind != p.kind or np.linalg.norm(q.center - p.center) >= dist:
+            if q.kind != p.kind or norm(q.center - p.center) >= dist:
                 continue
             e = _primitive_direction(q)
             if d is None or e is None or abs(float(d @ e)) > cos_t:

@@ -42,7 +42,7 @@ from shapegrasp_env.perception.primitives import (
     Primitive,
     SpherePrimitive,
 )
-from shapegrasp_env.perception.vec import cross
+from shapegrasp_env.perception.vec import cross, norm
 
 STRATEGIES = ("sphere", "cylinder", "box", "disk", "centroid")
 PRESHAPES = {"sphere": "spherical", "cylinder": "cylindrical", "box": "cylindrical",
@@ -168,7 +168,7 @@ class PreGrasp:
 def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
     """Rodrigues rotation matrix."""
     a = np.asarray(axis, float)
-    a = a / np.linalg.norm(a)
+    a = a / norm(a)
     K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
     return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * (K @ K)
 
@@ -176,7 +176,7 @@ def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
 def rotations_about(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
     """(G, 3, 3) Rodrigues rotations about one axis by each angle."""
     a = np.asarray(axis, float)
-    a = a / np.linalg.norm(a)
+    a = a / norm(a)
     K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
     ang = np.asarray(angles, float)[:, None, None]
     return np.eye(3) + np.sin(ang) * K + (1 - np.cos(ang)) * (K @ K)
@@ -184,11 +184,11 @@ def rotations_about(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
 
 def _frame(z: np.ndarray, y_hint: np.ndarray) -> np.ndarray:
     """Right-handed rotation with columns (x, y, z), y as close to ``y_hint`` as possible."""
-    z = z / np.linalg.norm(z)
+    z = z / norm(z)
     y = y_hint - (y_hint @ z) * z
-    if np.linalg.norm(y) < 1e-6:
+    if norm(y) < 1e-6:
         y = cross(z, [1.0, 0, 0]) if abs(z[0]) < 0.9 else cross(z, [0, 1.0, 0])
-    y = y / np.linalg.norm(y)
+    y = y / norm(y)
     x = cross(y, z)
     return np.stack([x, y, z], axis=1)
 
@@ -197,9 +197,9 @@ def _horizontal_x(z: np.ndarray, up: np.ndarray) -> np.ndarray:
     """Rotation with approach ``z`` and hand x horizontal (the palm's short side, y, then
     lies as vertical as it can: less of the hand sweeps into a support surface)."""
     x = cross(z, up)
-    if np.linalg.norm(x) < 1e-6:
+    if norm(x) < 1e-6:
         x = cross(z, [1.0, 0, 0]) if abs(z[0]) < 0.9 else cross(z, [0, 1.0, 0])
-    x /= np.linalg.norm(x)
+    x /= norm(x)
     return _frame(z, cross(z, x))
 
 
@@ -219,16 +219,16 @@ def pregrasps_for(primitive: Primitive, quality: FitQuality, up: np.ndarray,
 
     if isinstance(primitive, SpherePrimitive):
         c = primitive.center
-        R = _horizontal_x(c / np.linalg.norm(c), up)
+        R = _horizontal_x(c / norm(c), up)
         out.append(make("sphere", Region("spherical", c, R, primitive.radius + standoff,
                                          ((-max_angle, max_angle), (-max_angle, max_angle)),
                                          x_offset=config.pregrasp.spherical_offset_x)))
     elif isinstance(primitive, CylinderPrimitive):
         c, u = primitive.center, primitive.axis
         view = c - (c @ u) * u  # camera -> axis, orthogonal to the axis
-        if np.linalg.norm(view) < 1e-6:
+        if norm(view) < 1e-6:
             return out  # looking straight down the axis: no side to approach
-        z = view / np.linalg.norm(view)
+        z = view / norm(view)
         half = max(0.0, primitive.height / 2 - config.refine.volume_half_y)
         for sign in (1.0, -1.0):  # thumb left / right: rotated 180 deg about z
             R = _frame(z, sign * u)

@@ -17,6 +17,7 @@ import numpy as np
 
 from shapegrasp_env.perception.config import TrackingConfig
 from shapegrasp_env.perception.pregrasp import PreGrasp
+from shapegrasp_env.perception.vec import norm
 
 
 @dataclass
@@ -63,7 +64,7 @@ class HypothesisTracker:
         c = self.config
         if a.strategy != b.strategy or a.preshape != b.preshape:
             return None
-        dp = float(np.linalg.norm(a.position - b.position))
+        dp = float(norm(a.position - b.position))
         da = _angle(a.pose[:3, 2], b.pose[:3, 2])
         dy = _angle(a.pose[:3, 1], b.pose[:3, 1])
         if a.preshape == "spherical":

@@ -1,6 +1,9 @@
-"""Cross products without ``np.cross``'s per-call overhead (it dominates for 3-vectors)."""
+"""Cross products and norms without ``np.cross``'s / ``np.linalg.norm``'s per-call overhead
+(it dominates for 3-vectors)."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -19,3 +22,10 @@ def cross(a, b) -> np.ndarray:
     out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
     out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
     return out
+
+
+def norm(v) -> np.floating:
+    """``np.linalg.norm`` of one vector, the same value (it is ``sqrt(v.dot(v))`` too)."""
+    v = v if isinstance(v, np.ndarray) else np.asarray(v, dtype=float)
+    square = v.dot(v)
+    return np.float64(math.sqrt(square)) if v.dtype == np.float64 else np.sqrt(square)
