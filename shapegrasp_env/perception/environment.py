@@ -25,11 +25,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import minimize
 
-from shapegrasp_env.perception.config import PerceptionConfig
+from shapegrasp_env.perception.config import PerceptionConfig, RefineConfig
 from shapegrasp_env.perception.normals import SurfaceImage
-from shapegrasp_env.perception.pregrasp import PreGrasp
+from shapegrasp_env.perception.pregrasp import PreGrasp, Region
 from shapegrasp_env.perception.primitives import CylinderPrimitive, SpherePrimitive
 from shapegrasp_env.perception.vec import norm
+
+_SWEEP_POSES = 8  # poses per product in sweep_collisions (the product stays in the cache)
 
 
 @dataclass(frozen=True)
@@ -134,9 +136,6 @@ def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.nd
     return pg
 
 
-_SWEEP_POSES = 8  # poses per product in sweep_collisions
-
-
 class _VolumeObjective:
     """The refinement objective over region coordinates (see the module docstring).
 
@@ -144,8 +143,8 @@ class _VolumeObjective:
     starts at the best grid point and the final pose is one it evaluated already.
     """
 
-    def __init__(self, region, pts: np.ndarray, nrm: np.ndarray, reach: float, g_max: float,
-                 view: np.ndarray, rc) -> None:
+    def __init__(self, region: Region, pts: np.ndarray, nrm: np.ndarray, reach: float,
+                 g_max: float, view: np.ndarray, rc: RefineConfig) -> None:
         self.region, self.pts, self.nrm = region, pts, nrm
         self.pts_t = np.ascontiguousarray(pts.T)
         self.reach, self.g_max, self.view, self.rc = reach, g_max, view, rc
@@ -186,6 +185,7 @@ class _VolumeObjective:
         return self._memo[key]
 
     def single_cost(self, q: np.ndarray) -> float:
+        """The cost alone at one point (what the local search minimises)."""
         return float(self.single(q)[0][0])
 
 
@@ -197,7 +197,7 @@ def sweep_collisions(poses: np.ndarray, cloud: EnvironmentCloud,
     if len(poses) == 0 or len(cloud.points) == 0:
         return np.zeros(len(poses))
     counts = np.empty(len(poses))
-    # a few hand frames at a time (the products stay in the CPU cache): one (3p, 3) x (3, n)
+    # a few hand frames at a time (see _SWEEP_POSES): one (3p, 3) x (3, n)
     # product, minus each origin's coordinates; rows: the x axes of the p poses, then their
     # y axes, then their z axes (contiguous (p, n) blocks)
     for start in range(0, len(poses), _SWEEP_POSES):

@@ -270,7 +270,7 @@ def fit_planes(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iteration
     i = rng.integers(0, M, size=(S, iterations))
     p0, n0 = P[rows, i], N[rows, i]
     (px, py, pz), (nx, ny, nz) = _components(P), _components(N)
-    ax, ay, az = (n0[:, :, None, i] for i in range(3))
+    ax, ay, az = (n0[:, :, None, j] for j in range(3))
     res = np.abs((px[:, None] - p0[:, :, None, 0]) * ax + (py[:, None] - p0[:, :, None, 1]) * ay
                  + (pz[:, None] - p0[:, :, None, 2]) * az)
     cos_n = np.abs(nx[:, None] * ax + ny[:, None] * ay + nz[:, None] * az)
