@@ -1,4 +1,4 @@
-"""The output-equivalence check used for perception speed work (scripts/perception_equivalence.py)."""
+"""The output-equivalence check for perception speed work (scripts/perception_equivalence.py)."""
 
 import importlib.util
 import math
