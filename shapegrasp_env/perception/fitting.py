@@ -52,16 +52,17 @@ def _rhs(A: np.ndarray, y: np.ndarray, w: np.ndarray) -> np.ndarray:
     return np.matmul((y * w)[:, None, :], A)[:, 0]
 
 
+def _inliers(res: np.ndarray, cos_n: np.ndarray, tau: float, cos_t: float) -> np.ndarray:
+    """Points within ``tau`` of the model whose normals agree with it (what hypothesis
+    selection needs)."""
+    return (res < tau) & (cos_n > cos_t)
+
+
 def _score(res: np.ndarray, cos_n: np.ndarray, tau: float, cos_t: float):
     """Inlier mask and truncated squared residual (normals disagreeing count as tau)."""
-    good = (res < tau) & (cos_n > cos_t)
+    good = _inliers(res, cos_n, tau, cos_t)
     eff = np.where(good, res, tau)
     return good, eff * eff
-
-
-def _inliers(res: np.ndarray, cos_n: np.ndarray, tau: float, cos_t: float) -> np.ndarray:
-    """The inlier mask of ``_score`` alone (what hypothesis selection needs)."""
-    return (res < tau) & (cos_n > cos_t)
 
 
 def _pick(valid: np.ndarray, inl: np.ndarray) -> np.ndarray:
@@ -86,11 +87,23 @@ def _pick_valid(valid: np.ndarray, inl_valid: np.ndarray) -> tuple[np.ndarray, n
     return best, mask
 
 
-def _valid_points(P, N, valid: np.ndarray):
-    """The point / normal components ((V, M) each) of the segment of every valid hypothesis
-    (row-major order): residuals are then computed for valid hypotheses only."""
+def _best_valid(residuals, P, N, valid: np.ndarray, tau: float, cos_t: float,
+                *params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``_pick_valid`` of (S, K) hypotheses with ``residuals(P, N, *params)`` (``P``, ``N``:
+    (S, M) components; ``params``: (S, K, ...) per hypothesis), scoring only the valid
+    ones, each against the points of its segment."""
     seg = np.nonzero(valid)[0]
-    return tuple(p[seg] for p in P), tuple(n[seg] for n in N)
+    res, cos_n = residuals(tuple(p[seg] for p in P), tuple(n[seg] for n in N),
+                           *(q[valid] for q in params))
+    return _pick_valid(valid, _inliers(res, cos_n, tau, cos_t))
+
+
+def _sample_pairs(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iterations: int):
+    """``iterations`` random pairs of oriented points per segment: p1, p2, n1, n2 (S, K, 3)."""
+    S, M, _ = P.shape
+    rows = np.arange(S)[:, None]
+    ij = rng.integers(0, M, size=(S, iterations, 2))
+    return P[rows, ij[..., 0]], P[rows, ij[..., 1]], N[rows, ij[..., 0]], N[rows, ij[..., 1]]
 
 
 def _take(a: np.ndarray, idx: np.ndarray) -> np.ndarray:
@@ -98,8 +111,8 @@ def _take(a: np.ndarray, idx: np.ndarray) -> np.ndarray:
 
 
 def _components(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """x, y, z of (S, M, 3) as contiguous (S, M) arrays: the (S, K, M) residuals below then
-    run on contiguous memory instead of 3-strided views (about twice as fast)."""
+    """x, y, z of (S, M, 3) as contiguous (S, M) arrays: the residuals below then run on
+    contiguous memory instead of 3-strided views (about twice as fast)."""
     return tuple(np.ascontiguousarray(a[..., i]) for i in range(3))
 
 
@@ -117,11 +130,7 @@ def fit_spheres(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iteratio
                 tau: float, cos_t: float, r_min: float, r_max: float) -> BatchFit:
     """RANSAC spheres on (S, M, 3) points with normals; radius hypotheses in [r_min, r_max]."""
     S, M, _ = P.shape
-    ij = rng.integers(0, M, size=(S, iterations, 2))
-    p1 = P[np.arange(S)[:, None], ij[..., 0]]
-    p2 = P[np.arange(S)[:, None], ij[..., 1]]
-    n1 = N[np.arange(S)[:, None], ij[..., 0]]
-    n2 = N[np.arange(S)[:, None], ij[..., 1]]
+    p1, p2, n1, n2 = _sample_pairs(P, N, rng, iterations)
     b = _dot(n1, n2)
     w0 = p1 - p2
     d, e = _dot(n1, w0), _dot(n2, w0)
@@ -137,9 +146,7 @@ def fit_spheres(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iteratio
     valid = (den > 1e-4) & (s < 0) & (t < 0) & (gap < 0.5 * r)
     valid &= (r > 0.5 * r_min) & (r < 1.5 * r_max)
     Pc, Nc = _components(P), _components(N)
-    Pv, Nv = _valid_points(Pc, Nc, valid)
-    inl = _inliers(*_sphere_residuals(Pv, Nv, c[valid], r[valid]), tau, cos_t)
-    best, mask = _pick_valid(valid, inl)
+    best, mask = _best_valid(_sphere_residuals, Pc, Nc, valid, tau, cos_t, c, r)
     # algebraic refinement on the inliers: |p|^2 = 2 c.p + (r^2 - |c|^2)
     A = np.concatenate([2 * P, np.ones((S, M, 1))], axis=2)
     y = _dot(P, P)
@@ -187,11 +194,7 @@ def _cylinder_residuals(P, N, c, u, r):
 def fit_cylinders(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iterations: int,
                   tau: float, cos_t: float, r_min: float, r_max: float) -> BatchFit:
     """RANSAC infinite cylinders (axis through ``center``); radius hypotheses bounded."""
-    S, M, _ = P.shape
-    rows = np.arange(S)[:, None]
-    ij = rng.integers(0, M, size=(S, iterations, 2))
-    p1, p2 = P[rows, ij[..., 0]], P[rows, ij[..., 1]]
-    n1, n2 = N[rows, ij[..., 0]], N[rows, ij[..., 1]]
+    p1, p2, n1, n2 = _sample_pairs(P, N, rng, iterations)
     u, sin_a = _normalize(cross(n1, n2))
     # the normal lines, projected onto the plane orthogonal to the axis, meet on the axis
     m1, _ = _normalize(n1 - _dot(n1, u)[..., None] * u)
@@ -209,9 +212,7 @@ def fit_cylinders(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iterat
     valid = (sin_a > np.sin(np.radians(8.0))) & (s < 0) & (t < 0)
     valid &= (r > 0.5 * r_min) & (r < 1.5 * r_max)
     Pc, Nc = _components(P), _components(N)
-    Pv, Nv = _valid_points(Pc, Nc, valid)
-    inl = _inliers(*_cylinder_residuals(Pv, Nv, c[valid], u[valid], r[valid]), tau, cos_t)
-    best, mask = _pick_valid(valid, inl)
+    best, mask = _best_valid(_cylinder_residuals, Pc, Nc, valid, tau, cos_t, c, u, r)
     u_b, c_b, r_b = _take(u, best), _take(c, best), _take(r, best)
     w = mask.astype(float)
     enough = mask.sum(axis=1) >= 8
