@@ -73,10 +73,10 @@ def _component_labels(surface: SurfaceImage, thresholds: ThresholdSet,
                       terms: PairTerms) -> np.ndarray:
     """(H * W,) component labels of one segmentation, 0 for pixels in no segment.
 
-    The pixel-pair graph is labelled on a (2H, 2W) grid whose (even, even) cells are
-    pixels and whose cells between two pixels are set when that pair satisfies the
-    predicate; the 4-connected components of that grid (``scipy.ndimage.label``, numbered
-    in raster order) are the flood fill.
+    The depth threshold grows with z^2 (see ``ThresholdSet``). The pixel-pair graph is
+    labelled on a (2H, 2W) grid whose (even, even) cells are pixels and whose cells between
+    two pixels are set when that pair satisfies the predicate; the 4-connected components of
+    that grid (``scipy.ndimage.label``, numbered in raster order) are the flood fill.
     """
     h, w = surface.valid.shape
     node = _erode(surface.has_normal & (surface.curvature < thresholds.t_curvature)).ravel()
@@ -95,17 +95,6 @@ def _component_labels(surface: SurfaceImage, thresholds: ThresholdSet,
     labels, _ = label(grid.reshape(2 * h, 2 * w))
     # intp: what bincount and fancy indexing convert to anyway (once here, not per use)
     return labels.reshape(h, 2, w, 2)[:, 0, :, 0].astype(np.intp).ravel()
-
-
-def segment_image(surface: SurfaceImage, thresholds: ThresholdSet,
-                  depth_floor: float = 0.7, terms: PairTerms | None = None) -> np.ndarray:
-    """(H, W) int labels of one segmentation; -1 for pixels in no segment.
-
-    The depth threshold grows with z^2 (see ``ThresholdSet``); see ``_component_labels``.
-    """
-    terms = terms if terms is not None else pair_terms(surface, depth_floor)
-    labels = _component_labels(surface, thresholds, terms)
-    return labels.reshape(surface.valid.shape).astype(np.int64) - 1
 
 
 def segment_soup(surface: SurfaceImage, threshold_sets: tuple[ThresholdSet, ...],
