@@ -193,14 +193,14 @@ def test_200_resets_keep_memory_flat() -> None:
 
 
 @pytest.mark.gl
-def test_rgb_array_renders_the_scene_camera() -> None:
+def test_rgb_array_renders_the_scene_camera(no_gl_context) -> None:
     env = make(render_mode="rgb_array", render_width=160, render_height=120)
     env.reset(seed=0)
     try:
         image = env.render()
     except RuntimeError as exc:  # no OpenGL context here: the error must say how to get one
         assert "MUJOCO_GL" in str(exc)
-        pytest.skip(f"no OpenGL context: {exc}")
+        no_gl_context(exc)
     assert image.shape == (120, 160, 3) and image.dtype == np.uint8
     assert image.std() > 5  # a scene, not a blank frame
     env.close()

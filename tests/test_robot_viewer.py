@@ -16,14 +16,14 @@ from shapegrasp_env.sim.scene import OBJECT_SITE_XY, TABLE_TOP_Z, PlacedObject, 
 
 
 @pytest.mark.gl
-def test_snapshot_writes_the_scene_as_png(tmp_path):
+def test_snapshot_writes_the_scene_as_png(tmp_path, no_gl_context):
     red = ObjectSpec("red", (GeomSpec("box", (0.05, 0.05, 0.05)),), mass=0.3, rgba=(1, 0, 0, 1))
     scene = build_scene("table", [PlacedObject(red, (*OBJECT_SITE_XY, TABLE_TOP_Z + 0.05))])
     path = tmp_path / "table.png"
     try:
         rgb = viewer.snapshot(scene, path, "wrist_depth", width=320, height=240)
     except Exception as exc:  # no GL context on this machine
-        pytest.skip(f"no OpenGL context (run with MUJOCO_GL=egl): {exc}")
+        no_gl_context(exc)
     img = np.asarray(Image.open(path))
     assert img.shape == (240, 320, 3) and np.array_equal(img, rgb)
     # the home pose looks down at the table: the red box is in the wrist camera's view

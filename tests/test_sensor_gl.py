@@ -16,15 +16,8 @@ from shapegrasp_env.sim.object_spec import GeomSpec, ObjectSpec, add_object  # n
 from shapegrasp_env.sim.sensor import DepthSensor, SensorConfig  # noqa: E402
 
 
-def _renderer(model, height, width):
-    try:
-        return mujoco.Renderer(model, height, width)
-    except Exception as exc:  # no GL context on this machine
-        pytest.skip(f"no OpenGL context (run with MUJOCO_GL=egl): {exc}")
-
-
 @pytest.mark.gl
-def test_raycast_matches_mujoco_depth_renderer() -> None:
+def test_raycast_matches_mujoco_depth_renderer(no_gl_context) -> None:
     spec = mujoco.MjSpec()
     spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.1])
     objs = [
@@ -50,7 +43,10 @@ def test_raycast_matches_mujoco_depth_renderer() -> None:
     sensor = DepthSensor(model, SensorConfig(fov_x_deg=fov_x, fov_y_deg=45.0, noise=False))
     frame = sensor.capture(data, np.random.default_rng(0))
 
-    renderer = _renderer(model, height, width)
+    try:
+        renderer = mujoco.Renderer(model, height, width)
+    except Exception as exc:  # no GL context on this machine
+        no_gl_context(exc)
     renderer.enable_depth_rendering()
     renderer.update_scene(data, camera="wrist_depth")
     gl = renderer.render().astype(np.float64)
