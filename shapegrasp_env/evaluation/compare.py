@@ -1,7 +1,10 @@
 """Side-by-side comparison of evaluation runs (same scenario and seeds): a table and a figure.
 
 ``python -m shapegrasp_env.evaluation.compare --out DIR RUN_DIR [RUN_DIR ...]`` reads each
-run's results.json and writes ``DIR/comparison.md`` and ``DIR/comparison.png``.
+run's results.json and per-episode records and writes ``DIR/comparison.md``,
+``DIR/comparison.json`` and ``DIR/comparison.png``: per policy the Wilson interval and the
+interval bootstrapped over objects, and for every pair of policies the paired exact McNemar
+test on the episodes of the same seeds.
 """
 
 from __future__ import annotations
@@ -14,7 +17,24 @@ from pathlib import Path
 from typing import Any
 
 from shapegrasp_env.evaluation import figures
+from shapegrasp_env.evaluation.records import load_run_records
 from shapegrasp_env.evaluation.report import ci, pct
+from shapegrasp_env.evaluation.stats import bootstrap_over_clusters, mcnemar_exact
+from shapegrasp_env.evaluation.summary import object_clusters
+
+
+def paired(records_a: Sequence[dict[str, Any]], records_b: Sequence[dict[str, Any]]
+           ) -> dict[str, Any]:
+    """Paired outcome counts of two runs over the seeds both finished without error."""
+    a = {r["seed"]: bool(r["success"]) for r in records_a if "error" not in r}
+    b = {r["seed"]: bool(r["success"]) for r in records_b if "error" not in r}
+    seeds = sorted(a.keys() & b.keys())
+    both = sum(a[s] and b[s] for s in seeds)
+    only_a = sum(a[s] and not b[s] for s in seeds)
+    only_b = sum(b[s] and not a[s] for s in seeds)
+    return {"pairs": len(seeds), "both": both, "only_a": only_a, "only_b": only_b,
+            "neither": len(seeds) - both - only_a - only_b,
+            "mcnemar_p": mcnemar_exact(only_a, only_b)}
 
 
 def compare(run_dirs: Sequence[Path], out: Path) -> dict[str, dict[str, Any]]:
@@ -28,16 +48,33 @@ def compare(run_dirs: Sequence[Path], out: Path) -> dict[str, dict[str, Any]]:
         if r["scenario"] != first["scenario"] or r["seeds"] != first["seeds"]:
             raise ValueError(f"run {name!r} used another scenario or other seeds than "
                              f"{first['policy']!r}: not comparable")
+    records = {name: load_run_records(d) for name, d in zip(results, run_dirs, strict=True)}
+    for name, recs in records.items():
+        ok = [r for r in recs if "error" not in r]
+        results[name]["ci95_objects"] = list(bootstrap_over_clusters(object_clusters(ok)))
+    names = list(results)
+    pairs = {f"{a} vs {b}": paired(records[a], records[b])
+             for i, a in enumerate(names) for b in names[i + 1:]}
     out.mkdir(parents=True, exist_ok=True)
+    (out / "comparison.json").write_text(json.dumps(
+        {"policies": {n: {k: results[n][k] for k in ("episodes", "successes", "success_rate",
+                                                      "ci95", "ci95_objects")} for n in names},
+         "paired": pairs}, indent=1))
     fig = figures.policy_comparison(
         results, out / "comparison.png",
         f"{first['scenario']}: {first['episodes']} episodes per policy, same seeds")
-    lines = ["| policy | episodes | successes | success rate | 95 % Wilson | grasps executed | "
-             "success per executed grasp | errors |", "|---|---|---|---|---|---|---|---|"]
+    lines = ["| policy | episodes | successes | success rate | 95 % Wilson | 95 % over objects | "
+             "grasps executed | success per executed grasp | errors |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for name, r in results.items():
         lines.append(f"| {name} | {r['episodes']} | {r['successes']} | {pct(r['success_rate'])}"
-                     f" | {ci(r['ci95'])} | {r['grasp_attempts']} | "
+                     f" | {ci(r['ci95'])} | {ci(r['ci95_objects'])} | {r['grasp_attempts']} | "
                      f"{pct(r['grasp_success_rate'])} | {r['errors']} |")
+    lines += ["", "| pair (A vs B) | paired episodes | both held | only A | only B | neither | "
+              "exact McNemar p |", "|---|---|---|---|---|---|---|"]
+    for label, c in pairs.items():
+        lines.append(f"| {label} | {c['pairs']} | {c['both']} | {c['only_a']} | {c['only_b']} | "
+                     f"{c['neither']} | {c['mcnemar_p']:.3g} |")
     lines += ["", f"![comparison]({fig.name})", ""]
     (out / "comparison.md").write_text("\n".join(lines) + "\n")
     return results

@@ -7,11 +7,21 @@ from collections.abc import Sequence
 from typing import Any
 
 from shapegrasp_env.envs.candidates import STRATEGIES
-from shapegrasp_env.evaluation.stats import rate, wilson
+from shapegrasp_env.evaluation.stats import bootstrap_over_clusters, rate, wilson
 
 
 def _ci(k: int, n: int) -> list[float]:
     return [round(x, 4) for x in wilson(k, n)]
+
+
+def object_clusters(records: Sequence[dict[str, Any]]) -> list[tuple[int, int]]:
+    """(successes, episodes) per object set of the episodes (clutter: per scene's objects)."""
+    cells: dict[tuple[str, ...], list[int]] = defaultdict(lambda: [0, 0])
+    for r in records:
+        cell = cells[tuple(sorted(r["objects"]))]
+        cell[0] += int(bool(r["success"]))
+        cell[1] += 1
+    return [tuple(c) for c in cells.values()]
 
 
 def summarize(records: Sequence[dict[str, Any]], scenario: str, policy: str) -> dict[str, Any]:
@@ -20,6 +30,8 @@ def summarize(records: Sequence[dict[str, Any]], scenario: str, policy: str) -> 
     ``per_object[name]``: episodes the object was in, ``successes`` (episodes in which it was
     lifted and held), ``predicted`` (episodes with a grasp attempted on it), attempts.
     ``per_strategy[s]``: grasp attempts executed with strategy ``s`` and how many held.
+    ``ci95_objects``: the success rate's 95 % interval bootstrapped over objects (objects
+    repeat across episodes, so the Wilson interval ``ci95`` is too narrow when they do).
     """
     ok = [r for r in records if "error" not in r]
     errors = [r for r in records if "error" in r]
@@ -70,6 +82,7 @@ def summarize(records: Sequence[dict[str, Any]], scenario: str, policy: str) -> 
         "successes": wins,
         "success_rate": rate(wins, n),
         "ci95": _ci(wins, n),
+        "ci95_objects": [round(x, 4) for x in bootstrap_over_clusters(object_clusters(ok))],
         "predicted": predicted,
         "success_given_predicted": rate(wins, predicted),
         "ci95_given_predicted": _ci(wins, predicted),
