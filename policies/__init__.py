@@ -1,11 +1,12 @@
 """Grasp-selection policies with one SB3-style ``predict`` interface (see shared design).
 
-``make_policy(name, env, model_path=None)`` builds any of them for an env:
+``make_policy(name, env, model=None)`` builds any of them for an env:
 
 - ``descriptor``: the paper's scripted policy (best descriptor pre-grasp above a threshold);
 - ``sphere``, ``cylinder``, ``box``, ``disk``: one strategy alone; ``centroid``: the baseline;
 - ``random``: a uniformly random filled slot (the chance baseline);
-- ``learned``: a MaskablePPO model loaded from ``model_path``.
+- ``learned``: a MaskablePPO model loaded from ``model`` (a ``.zip`` path, the CLI's
+  ``--model``; ``model_path=`` is the same argument's older name).
 """
 
 from __future__ import annotations
@@ -32,11 +33,17 @@ POLICY_NAMES: tuple[str, ...] = (
 def make_policy(
     name: str,
     env: gym.Env,
-    model_path: str | Path | None = None,
+    model: str | Path | None = None,
     threshold: float = DEFAULT_THRESHOLD,
     rng: np.random.Generator | None = None,
+    *,
+    model_path: str | Path | None = None,
 ) -> Policy:
-    """The policy called ``name`` for ``env`` (``model_path`` only for ``learned``)."""
+    """The policy called ``name`` for ``env`` (``model`` only for ``learned``)."""
+    if model is not None and model_path is not None and Path(model) != Path(model_path):
+        raise ValueError(f"give the model once: model={str(model)!r} and "
+                         f"model_path={str(model_path)!r} differ")
+    model_path = model if model is not None else model_path
     if name not in POLICY_NAMES:
         raise ValueError(f"unknown policy {name!r}; choose from {', '.join(POLICY_NAMES)}")
     if name == "learned":

@@ -2,7 +2,14 @@
 
 The learner sees what the scripted policies see, the descriptor scores and features of every
 slot (``"candidates"``) and which slots are filled (``"action_mask"``), not the raw depth image:
-``CandidateObservation`` drops ``"depth"`` from the env's observation.
+its networks (policies.slot_network) ignore ``"depth"``. A saved model carries the env's own
+Dict observation space (``with_observation_space``), so plain sb3-contrib works on the env::
+
+    model = MaskablePPO.load("model.zip")          # imports policies.slot_network itself
+    action, _ = model.predict(obs, action_masks=env.unwrapped.action_masks())
+
+``CandidateObservation`` (depth dropped) is what training rolls out on, so the rollout buffer
+does not hold 15 depth images per step; nothing the networks compute depends on it.
 """
 
 from __future__ import annotations
@@ -29,6 +36,7 @@ class CandidateObservation(gym.ObservationWrapper):
         if missing:
             raise ValueError(f"the env's observation has no {missing}; is it a ShapeGrasp env?")
         self.observation_space = spaces.Dict({k: space[k] for k in KEPT_KEYS})
+        self.full_observation_space = space  # what a saved model answers for
 
     def observation(self, observation: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         return {k: observation[k] for k in KEPT_KEYS}
@@ -42,13 +50,31 @@ def candidate_space(env: gym.Env) -> spaces.Dict:
     return CandidateObservation(env).observation_space
 
 
+def with_observation_space(model: Any, observation_space: spaces.Dict) -> Any:
+    """``model`` answering for ``observation_space`` (the env's full Dict, depth included).
+
+    The networks read only ``KEPT_KEYS`` (their shapes must match), so a model trained on the
+    depth-free view predicts the same on the full observation; saved after this, the zip's
+    observation space is the env's own and ``MaskablePPO.load(path).predict(obs)`` needs no
+    wrapper.
+    """
+    for key in KEPT_KEYS:
+        if model.observation_space[key].shape != observation_space[key].shape:
+            raise ValueError(f"observation[{key!r}] shapes differ: "
+                             f"{model.observation_space[key].shape} != "
+                             f"{observation_space[key].shape}")
+    model.observation_space = observation_space
+    model.policy.observation_space = observation_space
+    return model
+
+
 def check_spaces(model: Any, observation_space: spaces.Space, action_space: spaces.Space,
                  path: str | Path) -> None:
     """Raise ValueError naming the mismatch when a saved model does not fit the env."""
     problems = []
     saved_obs = model.observation_space
-    if not isinstance(saved_obs, spaces.Dict) or set(saved_obs.spaces) != set(KEPT_KEYS):
-        problems.append(f"observation keys {getattr(saved_obs, 'spaces', saved_obs)!s} != "
+    if not isinstance(saved_obs, spaces.Dict) or not set(KEPT_KEYS) <= set(saved_obs.spaces):
+        problems.append(f"observation keys {getattr(saved_obs, 'spaces', saved_obs)!s} lack "
                         f"{list(KEPT_KEYS)}")
     else:
         for key in KEPT_KEYS:
@@ -87,7 +113,7 @@ class LearnedPolicy(Policy):
                 "the learned policy needs sb3-contrib: pip install 'shapegrasp[learn]'"
             ) from exc
         model = MaskablePPO.load(str(path), device=device)
-        check_spaces(model, candidate_space(env), env.action_space, path)
+        check_spaces(model, env.observation_space, env.action_space, path)
         return cls(SlotLayout.from_env(env), model)
 
     def predict(
@@ -98,7 +124,8 @@ class LearnedPolicy(Policy):
         deterministic: bool = True,
         action_masks: np.ndarray | None = None,
     ) -> tuple[np.ndarray, Any]:
-        obs = {k: np.asarray(observation[k]) for k in KEPT_KEYS}
+        # the keys the model was saved with (older models: the table and the mask only)
+        obs = {k: np.asarray(observation[k]) for k in self.model.observation_space.spaces}
         mask = obs["action_mask"] if action_masks is None else action_masks
         action, state = self.model.predict(
             obs,

@@ -139,7 +139,10 @@ def test_learned_policy_acts_validly_and_rejects_a_model_of_other_spaces(
     env, observations, tmp_path
 ) -> None:
     path = _untrained_model(env, tmp_path / "model.zip")
-    policy = make_policy("learned", env, model_path=path)
+    policy = make_policy("learned", env, model=path)  # the CLI's --model
+    assert make_policy("learned", env, model_path=path).name == "learned"  # the older name
+    with pytest.raises(ValueError, match="give the model once"):
+        make_policy("learned", env, model=path, model_path=tmp_path / "other.zip")
     for obs, mask in observations:
         for trial_mask in (mask, _drop_best_slots(mask)):
             action, _ = policy.predict(obs, action_masks=trial_mask)

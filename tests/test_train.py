@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -13,7 +15,12 @@ pytest.importorskip("sb3_contrib")
 from shapegrasp_env.config import ConfigError, from_mapping  # noqa: E402
 from shapegrasp_env.evaluation import evaluate as evaluate_cli  # noqa: E402
 from shapegrasp_env.evaluation.train_cli import main as train_main  # noqa: E402
-from shapegrasp_env.evaluation.training import TrainConfig, load_config, object_split  # noqa: E402
+from shapegrasp_env.evaluation.training import (  # noqa: E402
+    TrainConfig,
+    load_config,
+    object_split,
+    prepare_out,
+)
 
 SMOKE = Path(__file__).resolve().parents[1] / "configs" / "train_smoke.yaml"
 STEPS = 128
@@ -38,7 +45,51 @@ def test_training_writes_model_config_split_checkpoints_logs(trained: Path) -> N
     assert list((trained / "checkpoints").glob("model_*_steps.zip"))
     assert list((trained / "tb").rglob("events.out.tfevents.*"))
     assert (trained / "eval" / "evaluations.npz").exists()
-    assert json.loads((trained / "training.json").read_text())["timesteps"] >= STEPS
+    assert json.loads((trained / "training.json").read_text())["timesteps"] == STEPS
+
+
+def test_plain_sb3_contrib_predicts_on_the_envs_own_observation(trained: Path) -> None:
+    """MaskablePPO.load + predict on what gym.make returns: no wrapper, no KeyError 'depth'."""
+    import gymnasium as gym
+    from sb3_contrib import MaskablePPO
+
+    model = MaskablePPO.load(str(trained / "model.zip"), device="cpu")
+    env = gym.make("shapegrasp_env:ShapeGrasp-Table-v0", fast=True, hold_s=1.0,
+                   objects=("tea_box",))
+    obs, _ = env.reset(seed=0)
+    assert set(model.observation_space.spaces) == set(obs)
+    mask = env.unwrapped.action_masks()
+    action, _ = model.predict(obs, action_masks=mask, deterministic=True)
+    assert mask[int(action)]
+    # the networks ignore depth: the same action whatever the depth image holds
+    noisy = {**obs, "depth": np.random.default_rng(0).uniform(0, 2, obs["depth"].shape)
+             .astype(np.float32)}
+    assert int(model.predict(noisy, action_masks=mask, deterministic=True)[0]) == int(action)
+    env.close()
+
+
+def test_an_existing_run_folder_is_refused_unless_resume_or_force(trained: Path,
+                                                                   tmp_path: Path,
+                                                                   capsys) -> None:
+    before = (trained / "model.zip").stat().st_mtime_ns
+    rc = train_main(["--config", str(SMOKE), "--timesteps", str(STEPS), "--out", str(trained)])
+    assert rc == 2 and "--resume" in capsys.readouterr().err
+    assert (trained / "model.zip").stat().st_mtime_ns == before  # untouched
+    config = load_config(SMOKE, STEPS)
+    with pytest.raises(ValueError, match="already trained"):
+        prepare_out(config, trained, resume=True)  # resumed to the steps it has: nothing to do
+    assert prepare_out(load_config(SMOKE, 2 * STEPS), trained, resume=True) == trained
+    with pytest.raises(ValueError, match="config differs"):
+        prepare_out(dataclasses.replace(config, seed=5), trained, resume=True)
+    with pytest.raises(FileNotFoundError, match="no model.zip"):
+        prepare_out(config, tmp_path / "empty", resume=True)
+    # --force removes the run's own files and nothing else
+    run = tmp_path / "old"
+    (run / "tb").mkdir(parents=True)
+    (run / "model.zip").write_text("x")
+    (run / "notes.txt").write_text("mine")
+    prepare_out(config, run, force=True)
+    assert sorted(p.name for p in run.iterdir()) == ["notes.txt"]
 
 
 def test_evaluate_loads_and_runs_the_trained_model(trained: Path, tmp_path: Path) -> None:
@@ -51,6 +102,34 @@ def test_evaluate_loads_and_runs_the_trained_model(trained: Path, tmp_path: Path
     results = json.loads((out / "results.json").read_text())
     assert results["policy"] == "learned" and results["episodes"] == 2
     assert results["errors"] == 0 and results["invalid_actions"] == 0
+
+
+def test_timesteps_below_one_rollout_are_an_error_and_partial_rollouts_round_up(
+    tmp_path: Path, capsys
+) -> None:
+    rc = train_main(["--config", str(SMOKE), "--timesteps", "2", "--out", str(tmp_path / "t")])
+    assert rc == 2 and "less than one rollout" in capsys.readouterr().err
+    assert not (tmp_path / "t").exists()
+    config = load_config(SMOKE, 130)  # rollouts of 64 x 2 steps
+    assert config.trained_timesteps == 256 and load_config(SMOKE, 256).trained_timesteps == 256
+
+
+@pytest.mark.parametrize(("override", "key"), [
+    ({"ppo": {"batch_size": 0}}, "ppo.batch_size"),
+    ({"ppo": {"learning_rate": -1e-4}}, "ppo.learning_rate"),
+    ({"ppo": {"learning_rate": float("nan")}}, "ppo.learning_rate"),
+    ({"ppo": {"gamma": 1.5}}, "ppo.gamma"),
+    ({"ppo": {"batch_size": 512}}, "ppo.batch_size"),  # more than a 64 x 2 rollout
+    ({"train_objects": {"procedural": 0}}, "train_objects.procedural"),
+])
+def test_bad_numbers_are_rejected_at_load_naming_the_key(tmp_path: Path, override, key) -> None:
+    data = yaml.safe_load(SMOKE.read_text())
+    for section, values in override.items():
+        data[section] = {**data.get(section, {}), **values}
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        load_config(bad)
 
 
 def test_bad_training_configs_are_rejected(tmp_path: Path) -> None:

@@ -13,11 +13,22 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         description="Train MaskablePPO over the candidate table (configs/train_*.yaml). Writes "
         "OUT/model.zip, OUT/config.yaml (resolved), OUT/split.json (train/eval objects), "
-        "OUT/checkpoints/, OUT/eval/ and TensorBoard logs in OUT/tb/."
+        "OUT/checkpoints/, OUT/eval/ and TensorBoard logs in OUT/tb/ (view them with "
+        "`tensorboard --logdir OUT/tb`)."
     )
     p.add_argument("--config", required=True, help="YAML preset (keys of TrainConfig)")
-    p.add_argument("--timesteps", type=int, help="override the config's timesteps")
-    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--timesteps", type=int,
+                   help="override the config's timesteps (at least one rollout, ppo.n_steps x "
+                   "n_envs; rounded up to whole rollouts, with a warning)")
+    p.add_argument("--out", required=True,
+                   help="output folder; one that already holds a run is refused unless "
+                   "--resume or --force")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--resume", action="store_true",
+                      help="continue OUT's run (same config) from OUT/model.zip up to "
+                      "--timesteps in total")
+    mode.add_argument("--force", action="store_true",
+                      help="overwrite the run in OUT (removes its model, logs, checkpoints)")
     return p
 
 
@@ -27,8 +38,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     try:
         config = load_config(args.config, args.timesteps)
-        path = train(config, args.out)
-    except (ConfigError, ValueError) as exc:
+        path = train(config, args.out, resume=args.resume, force=args.force)
+    except (ConfigError, ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     history = eval_log(args.out)

@@ -9,6 +9,8 @@ held-out named objects (train and evaluation object sets are disjoint and record
 from __future__ import annotations
 
 import json
+import math
+import shutil
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -19,7 +21,8 @@ import gymnasium as gym
 import numpy as np
 import yaml
 
-from policies.learned import CandidateObservation
+from policies.learned import CandidateObservation, with_observation_space
+from policies.slot_network import SlotSharedPolicy, TableExtractor
 from shapegrasp_env.config import ConfigError, from_yaml, replace, to_dict
 from shapegrasp_env.envs.config import scenario_config
 from shapegrasp_env.envs.object_pool import ObjectPool
@@ -39,7 +42,35 @@ class PPOConfig:
     clip_range: float = 0.2
     ent_coef: float = 0.01  # some exploration: rewards are sparse (one grasp per episode)
     vf_coef: float = 0.5
-    net_arch: tuple[int, ...] = (64, 64)
+    net_arch: tuple[int, ...] = (64, 64)  # the flat policy's MLP
+    hidden: int = 64  # the slot-shared policy's layer width
+
+    def __post_init__(self) -> None:
+        _check_range("ppo.learning_rate", self.learning_rate, low=0.0, low_open=True)
+        _check_range("ppo.n_steps", self.n_steps, low=2)  # SB3 normalizes advantages over it
+        _check_range("ppo.batch_size", self.batch_size, low=2)
+        _check_range("ppo.n_epochs", self.n_epochs, low=1)
+        _check_range("ppo.gamma", self.gamma, low=0.0, high=1.0)
+        _check_range("ppo.gae_lambda", self.gae_lambda, low=0.0, high=1.0)
+        _check_range("ppo.clip_range", self.clip_range, low=0.0, low_open=True)
+        _check_range("ppo.ent_coef", self.ent_coef, low=0.0)
+        _check_range("ppo.vf_coef", self.vf_coef, low=0.0)
+        if not self.net_arch:
+            raise ConfigError("ppo.net_arch must list at least one layer width")
+        for i, width in enumerate(self.net_arch):
+            _check_range(f"ppo.net_arch[{i}]", width, low=1)
+        _check_range("ppo.hidden", self.hidden, low=1)
+
+
+def _check_range(path: str, value: float, low: float | None = None, high: float | None = None,
+                 low_open: bool = False) -> None:
+    """ConfigError naming ``path`` unless ``value`` is finite and within the bounds."""
+    if not math.isfinite(value):
+        raise ConfigError(f"{path} must be finite, got {value}")
+    if low is not None and (value <= low if low_open else value < low):
+        raise ConfigError(f"{path} must be {'>' if low_open else '>='} {low}, got {value}")
+    if high is not None and value > high:
+        raise ConfigError(f"{path} must be <= {high}, got {value}")
 
 
 @dataclass(frozen=True)
@@ -47,6 +78,9 @@ class TrainConfig:
     """What ``train.py`` trains; YAML presets in configs/train_*.yaml override it."""
 
     scenario: Literal["tripod", "table", "clutter"] = "table"
+    # "slot": one MLP scores every slot (policies.slot_network); "flat": an MLP over the
+    # flattened table (the first learner's network)
+    policy: Literal["slot", "flat"] = "slot"
     timesteps: int = 20_000
     n_envs: int = 2
     vec_env: Literal["subproc", "dummy"] = "subproc"
@@ -69,11 +103,40 @@ class TrainConfig:
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
         for name in ("train_objects", "eval_objects"):
-            bad = set(getattr(self, name)) - {"objects", "procedural", "procedural_seed",
-                                              "objects_dir"}
+            objects = getattr(self, name)
+            bad = set(objects) - {"objects", "procedural", "procedural_seed", "objects_dir"}
             if bad:
                 raise ConfigError(f"{name}: only objects/procedural/procedural_seed/objects_dir "
                                   f"choose objects, got {sorted(bad)}")
+            # the env reads procedural: 0 as "not procedural" and would fall back silently
+            # to the named objects (the evaluation set)
+            if "procedural" in objects and not (
+                isinstance(objects["procedural"], int)
+                and not isinstance(objects["procedural"], bool)
+                and objects["procedural"] >= 1
+            ):
+                raise ConfigError(f"{name}.procedural must be an integer >= 1 (the number of "
+                                  f"generated objects), got {objects['procedural']!r}")
+        if self.ppo.batch_size > self.rollout_steps:
+            raise ConfigError(f"ppo.batch_size ({self.ppo.batch_size}) is larger than one "
+                              f"rollout, ppo.n_steps x n_envs = {self.rollout_steps}")
+        if self.timesteps < self.rollout_steps:
+            raise ConfigError(
+                f"timesteps ({self.timesteps}) is less than one rollout: PPO collects "
+                f"ppo.n_steps x n_envs = {self.ppo.n_steps} x {self.n_envs} = "
+                f"{self.rollout_steps} steps before each update (lower ppo.n_steps or raise "
+                "timesteps)"
+            )
+
+    @property
+    def rollout_steps(self) -> int:
+        """Env steps per PPO update (SB3 trains in whole rollouts)."""
+        return self.ppo.n_steps * self.n_envs
+
+    @property
+    def trained_timesteps(self) -> int:
+        """``timesteps`` rounded up to whole rollouts: what SB3 will actually train."""
+        return math.ceil(self.timesteps / self.rollout_steps) * self.rollout_steps
 
     def env_kwargs(self, split: Literal["train", "eval"]) -> dict[str, Any]:
         objects = self.train_objects if split == "train" else self.eval_objects
@@ -180,13 +243,65 @@ def _callbacks(config: TrainConfig, out: Path, eval_env: Any) -> list[Any]:
     ]
 
 
-def train(config: TrainConfig, out: str | Path) -> Path:
-    """Train MaskablePPO per ``config``; the path of the saved ``model.zip``."""
-    from sb3_contrib import MaskablePPO
+OUTPUTS = ("model.zip", "model_interrupted.zip", "config.yaml", "split.json", "training.json",
+           "run.json", "checkpoints", "eval", "tb")
+"""What ``train`` writes into its folder (``--force`` removes exactly these)."""
+
+
+def prepare_out(config: TrainConfig, out: str | Path, resume: bool = False,
+                force: bool = False) -> Path:
+    """Check the output folder: a fresh run refuses one that holds a run unless ``force``
+    (which removes that run's files, nothing else); ``resume`` needs the run's model.zip and
+    the same config."""
+    out = Path(out)
+    if resume and force:
+        raise ValueError("--resume and --force exclude each other")
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {str(out)!r} exists and is not a folder")
+    present = [name for name in OUTPUTS if (out / name).exists()]
+    if resume:
+        if not (out / "model.zip").is_file():
+            raise FileNotFoundError(f"--resume: no model.zip in {str(out)!r} to continue from")
+        saved = out / "config.yaml"
+        if saved.is_file():
+            from shapegrasp_env.config import from_mapping
+
+            previous = from_mapping(TrainConfig, yaml.safe_load(saved.read_text()))
+            if replace(previous, {"timesteps": config.timesteps}) != config:
+                raise ValueError(f"--resume: the config differs from the run's {str(saved)!r} "
+                                 "(only timesteps may change)")
+        record = out / "training.json"
+        done = json.loads(record.read_text())["timesteps"] if record.is_file() else 0
+        if done >= config.trained_timesteps:
+            raise ValueError(f"--resume: the run already trained {done} >= {config.timesteps} "
+                             "timesteps (raise --timesteps)")
+        return out
+    if present and not force:
+        raise ValueError(f"--out {str(out)!r} already holds a training run "
+                         f"({', '.join(present)}); pass --resume to continue it or --force to "
+                         "overwrite it")
+    for name in present:
+        path = out / name
+        shutil.rmtree(path) if path.is_dir() else path.unlink()
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def train(config: TrainConfig, out: str | Path, resume: bool = False,
+          force: bool = False) -> Path:
+    """Train MaskablePPO per ``config``; the path of the saved ``model.zip``.
+
+    ``timesteps`` that are not whole rollouts are rounded up (a warning says so and
+    ``training.json`` records both numbers). ``model.zip`` is written only when training
+    completes; an interrupt (Ctrl-C) saves ``model_interrupted.zip``.
+    """
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare_out(config, out, resume=resume, force=force)
+    if config.trained_timesteps != config.timesteps:
+        warnings.warn(f"timesteps {config.timesteps} is not a whole number of rollouts "
+                      f"({config.rollout_steps} steps each): training "
+                      f"{config.trained_timesteps}", stacklevel=2)
     split = object_split(config)
     (out / "config.yaml").write_text(yaml.safe_dump(to_dict(config), sort_keys=False))
     (out / "split.json").write_text(json.dumps(split, indent=1))
@@ -197,9 +312,50 @@ def train(config: TrainConfig, out: str | Path) -> Path:
     venv.seed(config.seed)
     eval_env = DummyVecEnv([_EnvFactory(config.scenario, config.env_kwargs("eval"))])
     eval_env.seed(config.eval_seed)
+    try:
+        model = _model(config, venv, out, resume)
+        done = int(model.num_timesteps)
+        remaining = config.trained_timesteps - done
+        t0 = time.perf_counter()
+        warnings.filterwarnings("ignore", message="Training and eval env are not of the same type")
+        try:
+            model.learn(total_timesteps=remaining, callback=_callbacks(config, out, eval_env),
+                        tb_log_name="maskable_ppo", reset_num_timesteps=not resume)
+        except KeyboardInterrupt:
+            _save(model, venv, out / "model_interrupted.zip")
+            raise
+        wall = time.perf_counter() - t0
+        path = _save(model, venv, out / "model.zip")
+        (out / "training.json").write_text(json.dumps(
+            {"timesteps_requested": config.timesteps, "timesteps": int(model.num_timesteps),
+             "timesteps_this_run": int(model.num_timesteps) - done, "resumed": resume,
+             "wall_s": round(wall, 1),
+             "steps_per_s": round((model.num_timesteps - done) / wall, 3) if wall > 0 else None,
+             "n_envs": config.n_envs}, indent=1))
+    finally:
+        venv.close()
+        eval_env.close()
+    return path
+
+
+def _model(config: TrainConfig, venv: Any, out: Path, resume: bool) -> Any:
+    """A new MaskablePPO for ``config``, or (``resume``) the run's saved one on ``venv``."""
+    from sb3_contrib import MaskablePPO
+
+    if resume:  # saved with the env's full space; rolls out on the depth-free view again
+        return MaskablePPO.load(str(out / "model.zip"), env=venv, device="cpu",
+                                custom_objects={"observation_space": venv.observation_space},
+                                tensorboard_log=str(out / "tb"))
     ppo = config.ppo
-    model = MaskablePPO(
-        "MultiInputPolicy",
+    if config.policy == "slot":
+        policy: Any = SlotSharedPolicy
+        policy_kwargs: dict[str, Any] = {"hidden": ppo.hidden}
+    else:
+        policy = "MultiInputPolicy"
+        policy_kwargs = {"net_arch": list(ppo.net_arch),
+                         "features_extractor_class": TableExtractor}
+    return MaskablePPO(
+        policy,
         venv,
         learning_rate=ppo.learning_rate,
         n_steps=ppo.n_steps,
@@ -210,27 +366,20 @@ def train(config: TrainConfig, out: str | Path) -> Path:
         clip_range=ppo.clip_range,
         ent_coef=ppo.ent_coef,
         vf_coef=ppo.vf_coef,
-        policy_kwargs={"net_arch": list(ppo.net_arch)},
+        policy_kwargs=policy_kwargs,
         tensorboard_log=str(out / "tb"),
         seed=config.seed,
         device="cpu",
         verbose=0,
     )
-    t0 = time.perf_counter()
-    warnings.filterwarnings("ignore", message="Training and eval env are not of the same type")
-    try:
-        model.learn(total_timesteps=config.timesteps, callback=_callbacks(config, out, eval_env),
-                    tb_log_name="maskable_ppo")
-    finally:
-        path = out / "model.zip"
-        model.save(str(path))
-        wall = time.perf_counter() - t0
-        (out / "training.json").write_text(json.dumps(
-            {"timesteps": int(model.num_timesteps), "wall_s": round(wall, 1),
-             "steps_per_s": round(model.num_timesteps / wall, 3) if wall > 0 else None,
-             "n_envs": config.n_envs}, indent=1))
-        venv.close()
-        eval_env.close()
+
+
+def _save(model: Any, venv: Any, path: Path) -> Path:
+    """Save ``model`` with the env's own observation space (depth included), so plain
+    ``MaskablePPO.load(path).predict(obs)`` works on the env's observation."""
+    full_space = venv.get_attr("full_observation_space", [0])[0]
+    with_observation_space(model, full_space)
+    model.save(str(path))
     return path
 
 
