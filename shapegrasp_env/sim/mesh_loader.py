@@ -11,15 +11,23 @@ convex hull of its mesh; the sensor renders the same hull, so what the robot see
 can touch. A cup then has no opening and a banana no bend: that is the documented limitation.
 With ``decompose: true`` the mesh is split by CoACD (approximate convex decomposition, Wei et
 al. 2022, PyPI ``coacd``) into convex parts, one geom each, which keeps concavities for both
-physics and sensing (a second or so per mesh).
+physics and sensing. CoACD runs in a child process with a time limit (``decompose_timeout_s``)
+and its result is cached on disk (``sim/decomposition.py``), so only the first load of a mesh
+pays its seconds.
 
-A file that cannot be used raises ``MeshLoadError`` naming the file and the reason.
+Checked at load: every vertex finite (a NaN/inf coordinate is an error, never dropped); a
+closed mesh wound inside out (negative volume) or inconsistently is re-wound with a
+``MeshWarning``; a mass computed from a volume that is not positive or under
+``MIN_VOLUME_M3`` is an error; every option is in its range. A file that cannot be used raises
+``MeshLoadError`` naming the file and the reason.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import math
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import mujoco
@@ -27,6 +35,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from shapegrasp_env.config import ConfigError, from_mapping, load_yaml
+from shapegrasp_env.sim.decomposition import CoacdParams, DecompositionError, decompose
 from shapegrasp_env.sim.object_spec import GeomSpec, ObjectSpec, add_object
 
 MESH_SUFFIXES = (".obj", ".stl")
@@ -34,10 +43,15 @@ OPTIONS_FILE = "objects.yaml"
 DEFAULT_DENSITY = 400.0  # kg/m^3: between hollow household items and solid plastic
 MIN_EXTENT_M = 0.005
 MAX_EXTENT_M = 1.0  # anything larger is almost surely not in metres
+MIN_VOLUME_M3 = 1e-8  # 10 mm^3 (4 mg at the default density): a mass from less is not real
 
 
 class MeshLoadError(ValueError):
     """A mesh file cannot be used as an object; the message names the file and why."""
+
+
+class MeshWarning(UserWarning):
+    """A mesh was repaired while loading (e.g. re-wound); the message says what was done."""
 
 
 @dataclass(frozen=True)
@@ -50,6 +64,30 @@ class MeshOptions:
     decompose: bool = False  # convex decomposition with CoACD instead of the convex hull
     max_parts: int = 16  # CoACD: at most this many convex parts
     concavity: float = 0.05  # CoACD threshold (smaller: more faithful, more parts)
+    decompose_timeout_s: float = 300.0  # CoACD is stopped (an error) after this long
+
+
+# Valid ranges (inclusive) of the numeric options; CoACD's threshold range is its own
+# documented one (0.01-1): outside it CoACD may never terminate.
+OPTION_RANGES: dict[str, tuple[float, float]] = {
+    "scale": (1e-6, 1e3),
+    "mass": (1e-3, 50.0),
+    "friction": (0.01, 3.0),
+    "max_parts": (1, 128),
+    "concavity": (0.01, 1.0),
+    "decompose_timeout_s": (1.0, 3600.0),
+}
+
+
+def check_options(opts: MeshOptions, where: str) -> None:
+    """Raise ``MeshLoadError`` naming ``where`` and the key for a value out of its range."""
+    for f in fields(MeshOptions):
+        value = getattr(opts, f.name)
+        if f.name not in OPTION_RANGES or value is None:
+            continue
+        lo, hi = OPTION_RANGES[f.name]
+        if not (math.isfinite(value) and lo <= value <= hi):
+            raise MeshLoadError(f"{where}.{f.name}: must be in [{lo:g}, {hi:g}], got {value!r}")
 
 
 def load_objects_dir(path: str | Path) -> list[ObjectSpec]:
@@ -84,34 +122,63 @@ def _read_options(folder: Path, mesh_names: set[str]) -> dict[str, MeshOptions]:
             opts = from_mapping(MeshOptions, entry, path=f"{OPTIONS_FILE}:{name}")
         except ConfigError as exc:
             raise MeshLoadError(f"{opt_path}: {exc}") from exc
-        if not (opts.scale > 0 and math.isfinite(opts.scale)):
-            raise MeshLoadError(f"{opt_path}: {name}: scale must be positive, got {opts.scale}")
+        check_options(opts, f"{opt_path}:{name}")
         out[name] = opts
     return out
 
 
 def _read_mesh(path: Path):
+    """The file's triangles, refused if any vertex is not finite (trimesh would drop it)."""
     import trimesh
 
     try:
-        mesh = trimesh.load(path, force="mesh", process=True)
+        mesh = trimesh.load(path, force="mesh", process=False)
     except Exception as exc:  # trimesh raises many types for malformed files
         raise MeshLoadError(f"{path}: cannot be read as a mesh: {exc}") from exc
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.vertices) == 0 or len(mesh.faces) == 0:
         raise MeshLoadError(f"{path}: contains no triangles (empty or not a mesh)")
-    return mesh
+    raw = np.asarray(mesh.vertices, dtype=np.float64)
+    bad = ~np.isfinite(raw).all(axis=1)
+    if bad.any():
+        first = int(np.flatnonzero(bad)[0])
+        raise MeshLoadError(
+            f"{path}: {int(bad.sum())} vertex/vertices with non-finite coordinates (NaN or "
+            f"inf), the first is vertex {first} = {tuple(float(v) for v in raw[first])}"
+        )
+    return mesh.process()
+
+
+def _solid_volume(path: Path, mesh, scale: float, hull_volume: float) -> float:
+    """Volume (m^3) the mass is computed from: the closed mesh's, re-wound if needed.
+
+    An open mesh has no inside, so its convex hull's volume is used (as for its collision
+    shape). A closed one wound inconsistently or inside out (negative volume: inverted
+    normals) is re-wound, with a ``MeshWarning``. Overlapping shells can sum to more than the
+    hull holds, so the result is at most the hull's volume.
+    """
+    if not mesh.is_watertight:
+        return hull_volume
+    if not mesh.is_winding_consistent or mesh.volume < 0:
+        was = "inconsistently wound" if not mesh.is_winding_consistent else "wound inside out"
+        mesh.fix_normals()
+        warnings.warn(
+            f"{path}: {was} (volume {float(mesh.volume) * scale**3:.3g} m^3 after re-winding); "
+            "its faces were re-wound outward",
+            MeshWarning,
+            stacklevel=3,
+        )
+    return min(float(mesh.volume) * scale**3, hull_volume)
 
 
 def load_mesh_object(path: str | Path, options: MeshOptions | None = None) -> ObjectSpec:
     """The object of one mesh file (see the module docstring for what is checked)."""
     path = Path(path)
     opts = options or MeshOptions()
+    check_options(opts, f"{path}: options")
     if not path.is_file():
         raise MeshLoadError(f"{path}: no such file")
     mesh = _read_mesh(path)
     verts = np.asarray(mesh.vertices, dtype=np.float64) * opts.scale
-    if not np.all(np.isfinite(verts)):
-        raise MeshLoadError(f"{path}: has non-finite vertex coordinates")
     extent = float((verts.max(axis=0) - verts.min(axis=0)).max())
     if extent > MAX_EXTENT_M:
         raise MeshLoadError(
@@ -130,13 +197,18 @@ def load_mesh_object(path: str | Path, options: MeshOptions | None = None) -> Ob
         raise MeshLoadError(f"{path}: is flat or degenerate (its points span no volume)") from exc
     if hull.volume < 1e-9:
         raise MeshLoadError(f"{path}: is flat or degenerate (volume {hull.volume:.2g} m^3)")
+    volume = _solid_volume(path, mesh, opts.scale, float(hull.volume))
+    if opts.mass is None and not volume >= MIN_VOLUME_M3:
+        raise MeshLoadError(
+            f"{path}: its volume {volume:.3g} m^3 is under {MIN_VOLUME_M3:g} m^3, too small for "
+            f"a mass from density; check the mesh, or give 'mass' for it in {OPTIONS_FILE}"
+        )
 
     if opts.decompose:
         geoms = _decompose(path, verts, np.asarray(mesh.faces), opts)
     else:
         geoms = (GeomSpec("mesh", vertices=verts[hull.vertices]),)
-    volume = float(mesh.volume * opts.scale**3) if mesh.is_watertight else float(hull.volume)
-    mass = opts.mass if opts.mass is not None else DEFAULT_DENSITY * max(volume, 1e-9)
+    mass = opts.mass if opts.mass is not None else DEFAULT_DENSITY * volume
     try:
         obj = ObjectSpec(
             path.stem, geoms, mass=float(mass), friction=opts.friction, category="user_mesh"
@@ -150,24 +222,29 @@ def load_mesh_object(path: str | Path, options: MeshOptions | None = None) -> Ob
 def _decompose(
     path: Path, verts: np.ndarray, faces: np.ndarray, opts: MeshOptions
 ) -> tuple[GeomSpec, ...]:
-    try:
-        import coacd
-    except ImportError as exc:
+    if importlib.util.find_spec("coacd") is None:
         raise MeshLoadError(
             f"{path}: 'decompose: true' needs the coacd package (pip install coacd)"
-        ) from exc
-    coacd.set_log_level("error")
-    parts = coacd.run_coacd(
-        coacd.Mesh(verts, faces), threshold=opts.concavity, max_convex_hull=opts.max_parts
-    )
-    geoms = []
-    for part_verts, _ in parts:
-        pv = np.asarray(part_verts, dtype=np.float64)
-        if len(pv) >= 4 and ConvexHull(pv).volume > 1e-10:
-            geoms.append(GeomSpec("mesh", vertices=pv))
+        )
+    params = CoacdParams(concavity=opts.concavity, max_parts=opts.max_parts)
+    try:
+        parts = decompose(path.name, verts, faces, params, opts.decompose_timeout_s)
+    except DecompositionError as exc:
+        raise MeshLoadError(f"{path}: {exc}") from exc
+    geoms = [GeomSpec("mesh", vertices=pv) for pv in parts if _hull_volume(pv) > 1e-10]
     if not geoms:
         raise MeshLoadError(f"{path}: convex decomposition produced no usable parts")
     return tuple(geoms)
+
+
+def _hull_volume(points: np.ndarray) -> float:
+    """Convex hull volume of ``points``; 0 for fewer than 4 or coplanar points."""
+    if len(points) < 4:
+        return 0.0
+    try:
+        return float(ConvexHull(points).volume)
+    except QhullError:
+        return 0.0
 
 
 def _check_compiles(path: Path, obj: ObjectSpec) -> None:
