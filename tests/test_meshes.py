@@ -20,6 +20,12 @@ from shapegrasp_env.sim.object_spec import add_object
 from shapegrasp_env.sim.objects import graspable_size
 
 
+@pytest.fixture(autouse=True)
+def private_cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """CoACD decompositions go to a fresh cache per test, not the user's."""
+    monkeypatch.setenv("SHAPEGRASP_CACHE", str(tmp_path / "cache"))
+
+
 def write_folder(tmp_path: Path) -> Path:
     trimesh.creation.box(extents=(0.06, 0.08, 0.12)).export(tmp_path / "carton.stl")
     trimesh.creation.cylinder(radius=0.03, height=0.1).export(tmp_path / "can.obj")
