@@ -24,7 +24,7 @@ from shapegrasp_env.perception.environment import (
 from shapegrasp_env.perception.inputs import check_inputs
 from shapegrasp_env.perception.normals import estimate_surface, point_image
 from shapegrasp_env.perception.pregrasp import PreGrasp, Region, pregrasps_for
-from shapegrasp_env.perception.segmentation import segment_soup
+from shapegrasp_env.perception.segmentation import Segment, segment_soup
 from shapegrasp_env.perception.vec import norm
 
 
@@ -38,6 +38,7 @@ class Detection:
     n_segments: int = 0
     n_hypotheses: int = 0
     hypotheses: list[Hypothesis] = field(default_factory=list)  # camera frame, all descriptors
+    segments: list[Segment] = field(default_factory=list)  # the soup, all threshold sets
 
     def by_strategy(self, strategy: str) -> list[PreGrasp]:
         """Pre-grasps of one strategy, best first."""
@@ -144,7 +145,8 @@ class PerceptionPipeline:
         lap("centroid")
         timings["total"] = (clock() - t_start) * 1e3
         return Detection(pregrasps=world, timings_ms=timings, centroid=centroid,
-                         n_segments=len(segments), n_hypotheses=len(hyps), hypotheses=hyps)
+                         n_segments=len(segments), n_hypotheses=len(hyps), hypotheses=hyps,
+                         segments=segments)
 
 
 def _part_of_support(primitive, support: tuple[np.ndarray, float],
