@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import shlex
 import sys
 from collections.abc import Sequence
@@ -11,15 +12,45 @@ from typing import Any
 
 from policies import POLICY_NAMES
 from policies.scripted import DEFAULT_THRESHOLD
+from shapegrasp_env.evaluation.backends import BACKENDS, WorkerLost
 from shapegrasp_env.evaluation.report import console_table, write_run_outputs
 from shapegrasp_env.evaluation.runner import (
     ENV_IDS,
+    EPISODES_FILE,
     RunSpec,
     read_records,
     run_episodes,
     seeded_specs,
 )
 from shapegrasp_env.evaluation.summary import summarize
+
+EXIT_ERRORS = 1  # the run finished, but more episodes errored than --max-error-share allows
+EXIT_USAGE = 2  # bad arguments or a run that could not start
+EXIT_INTERRUPTED = 130
+
+
+def number_arg(kind: type, low: float | None = None, high: float | None = None):
+    """An argparse type: a finite ``kind`` in [low, high], else a one-line usage error."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a{'n integer' if kind is int else ' number'}"
+                                             f": {text!r}") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+        if (low is not None and value < low) or (high is not None and value > high):
+            bounds = (f">= {low}" if high is None else f"<= {high}" if low is None
+                      else f"in [{low}, {high}]")
+            raise argparse.ArgumentTypeError(f"must be {bounds}, got {text!r}")
+        return value
+
+    parse.__name__ = kind.__name__  # argparse names the type in its messages
+    return parse
+
+
+POSITIVE_INT = number_arg(int, 1)
+SEED = number_arg(int, 0, 2**32 - 1)  # numpy seeds are non-negative
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -34,24 +65,35 @@ def build_parser() -> argparse.ArgumentParser:
     src = p.add_mutually_exclusive_group()
     src.add_argument("--objects", help="comma-separated named objects (default: all 38)")
     src.add_argument("--objects-dir", help="every .obj/.stl in DIR is one object (metres)")
-    src.add_argument("--procedural", type=int, metavar="N", help="N generated objects")
-    p.add_argument("--procedural-seed", type=int, default=0,
+    src.add_argument("--procedural", type=POSITIVE_INT, metavar="N",
+                     help="N generated objects")
+    p.add_argument("--procedural-seed", type=SEED, default=0,
                    help="seed of the generated object set (default 0)")
-    p.add_argument("--episodes", type=int, required=True)
-    p.add_argument("--seed", type=int, required=True, help="base seed; episode i uses seed+i")
-    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
-    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--episodes", type=POSITIVE_INT, required=True)
+    p.add_argument("--seed", type=SEED, required=True,
+                   help="base seed (>= 0); episode i uses seed+i")
+    p.add_argument("--workers", type=POSITIVE_INT, default=1,
+                   help="worker processes or Ray actors (default 1: in this process)")
+    p.add_argument("--backend", choices=BACKENDS, default="process",
+                   help="where the workers run: local processes (default) or Ray actors "
+                        "(ray.init(); RAY_ADDRESS=... joins a cluster; pip install "
+                        "'shapegrasp[ray]')")
+    p.add_argument("--max-error-share", type=number_arg(float, 0.0, 1.0), default=0.0,
+                   metavar="F", help="exit with code 1 (after writing the results) when more "
+                   "than this share of the episodes errored (default 0: any error)")
+    p.add_argument("--out", required=True, help="output folder (one live run at a time)")
     p.add_argument("--resume", action="store_true",
-                   help="continue an interrupted run in OUT (same settings required)")
+                   help="continue an interrupted run in OUT (needs its run.json; same settings "
+                        "required)")
     p.add_argument("--fast", action="store_true",
                    help="fast env config (0.6 s observation at 5 Hz instead of 3 s at 10 Hz)")
-    p.add_argument("--hold-s", type=float,
+    p.add_argument("--hold-s", type=number_arg(float, 0.0),
                    help="hold time after the lift, s (default: the paper's 10 s)")
     p.add_argument("--placement", choices=("random", "upright", "lying"),
                    help="object placement (default: the scenario's, random)")
     p.add_argument("--no-refine", action="store_true",
                    help="switch off the environment-constraint refinement (ablation)")
-    p.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD,
+    p.add_argument("--threshold", type=number_arg(float, 0.0, 1.0), default=DEFAULT_THRESHOLD,
                    help=f"confidence threshold of the scripted policies (default "
                         f"{DEFAULT_THRESHOLD})")
     p.add_argument("--single-view", action="store_true",
@@ -75,7 +117,7 @@ def env_kwargs_from_args(args: argparse.Namespace) -> dict[str, Any]:
         if not Path(args.objects_dir).is_dir():
             raise ValueError(f"--objects-dir {args.objects_dir!r} is not a folder")
         kwargs["objects_dir"] = str(Path(args.objects_dir).resolve())
-    if args.procedural:
+    if args.procedural is not None:
         if args.procedural < 1:
             raise ValueError(f"--procedural must be >= 1, got {args.procedural}")
         kwargs["procedural"] = args.procedural
@@ -103,7 +145,8 @@ def evaluate(args: argparse.Namespace, command: str | None = None) -> dict[str, 
     )
     out = Path(args.out)
     records = run_episodes(run, seeded_specs(args.episodes, args.seed), out, args.workers,
-                           resume=args.resume, progress=not args.no_progress)
+                           resume=args.resume, progress=not args.no_progress,
+                           backend=args.backend, command=command)
     results = summarize(records, run.scenario, run.policy)
     results.update(seed=args.seed, env_kwargs=run.env_kwargs, model=run.model,
                    threshold=run.threshold, single_view=run.single_view)
@@ -121,17 +164,39 @@ def recount(out: str | Path) -> dict[str, Any]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Exit codes: 0 done; 1 done, but more episodes errored than ``--max-error-share``; 2 bad
+    arguments or the run could not start; 130 interrupted (``--resume`` continues)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
     try:
         results = evaluate(args, command="python scripts/evaluate.py " + shlex.join(argv))
-    except (ValueError, FileExistsError, FileNotFoundError) as exc:
+    except (ValueError, OSError, ImportError, WorkerLost) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print(f"interrupted: the finished episodes are in {Path(args.out) / EPISODES_FILE}; "
+              "run the same command with --resume to continue", file=sys.stderr)
+        return EXIT_INTERRUPTED
     print(console_table(results))
-    lo, hi = results["ci95"]
-    print(f"{results['policy']} on {results['scenario']}: {results['successes']}/"
-          f"{results['episodes']} = {100 * (results['success_rate'] or 0):.1f} % "
-          f"(95 % Wilson [{100 * lo:.1f}, {100 * hi:.1f}] %), errors {results['errors']}; "
-          f"wrote {args.out}/results.json, report.md, figures/")
+    print(summary_line(results, args.out))
+    total = results["episodes"] + results["errors"]
+    if results["errors"] > args.max_error_share * total:
+        first = next(iter(results["error_messages"]), "?")
+        print(f"error: {results['errors']} of {total} episodes errored "
+              f"({100 * results['errors'] / total:.1f} % > --max-error-share "
+              f"{100 * args.max_error_share:g} %); most common: {first}", file=sys.stderr)
+        return EXIT_ERRORS
     return 0
+
+
+def summary_line(results: dict[str, Any], out: str) -> str:
+    """The run's one-line result (no rate at all when no episode completed)."""
+    written = f"wrote {out}/results.json, report.md, figures/"
+    if not results["episodes"]:
+        return (f"{results['policy']} on {results['scenario']}: no episode completed, all "
+                f"{results['errors']} errored; {written}")
+    lo, hi = results["ci95"]
+    return (f"{results['policy']} on {results['scenario']}: {results['successes']}/"
+            f"{results['episodes']} = {100 * results['success_rate']:.1f} % "
+            f"(95 % Wilson [{100 * lo:.1f}, {100 * hi:.1f}] %), errors {results['errors']}; "
+            f"{written}")

@@ -84,6 +84,7 @@ class ReproduceOptions:
     threshold: float = DEFAULT_THRESHOLD
     clutter_episodes: int = 10
     progress: bool = True
+    backend: str = "process"
 
     def env_kwargs(self, **extra: Any) -> dict[str, Any]:
         kwargs: dict[str, Any] = dict(extra)
@@ -100,8 +101,8 @@ def _objects(full: tuple[str, ...], quick: bool) -> tuple[str, ...]:
 
 def _run(opts: ReproduceOptions, folder: Path, run: RunSpec, specs: Sequence[EpisodeSpec]
          ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
-    records = run_episodes(run, specs, folder, opts.workers, resume=True,
-                           progress=opts.progress)
+    records = run_episodes(run, specs, folder, opts.workers, resume="auto",
+                           progress=opts.progress, backend=opts.backend)
     results = summarize(records, run.scenario, run.policy)
     results.update(env_kwargs=run.env_kwargs, threshold=run.threshold,
                    single_view=run.single_view)

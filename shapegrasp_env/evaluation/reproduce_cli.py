@@ -8,6 +8,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from policies.scripted import DEFAULT_THRESHOLD
+from shapegrasp_env.evaluation.backends import BACKENDS, WorkerLost
+from shapegrasp_env.evaluation.evaluate import POSITIVE_INT, SEED, number_arg
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -21,12 +23,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--experiments", default="A,B,C", help="comma-separated subset of A,B,C")
     p.add_argument("--quick", action="store_true",
                    help="smoke version: 3-4 objects, 1 orientation / 2 viewpoints, 1 scene")
-    p.add_argument("--workers", type=int, default=1)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=POSITIVE_INT, default=1,
+                   help="worker processes or Ray actors (default 1: in this process)")
+    p.add_argument("--backend", choices=BACKENDS, default="process",
+                   help="where the workers run: local processes (default) or Ray actors "
+                        "(RAY_ADDRESS=... joins a cluster)")
+    p.add_argument("--seed", type=SEED, default=0)
     p.add_argument("--fast", action="store_true", help="fast observation (0.6 s at 5 Hz)")
-    p.add_argument("--hold-s", type=float, help="hold time, s (default: the paper's 10 s)")
-    p.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD)
-    p.add_argument("--clutter-episodes", type=int, default=10,
+    p.add_argument("--hold-s", type=number_arg(float, 0.0),
+                   help="hold time, s (default: the paper's 10 s)")
+    p.add_argument("--threshold", type=number_arg(float, 0.0, 1.0), default=DEFAULT_THRESHOLD)
+    p.add_argument("--clutter-episodes", type=POSITIVE_INT, default=10,
                    help="seeded clutter scenes in C (default 10)")
     p.add_argument("--no-progress", action="store_true")
     return p
@@ -41,12 +48,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         experiments=tuple(e.strip().upper() for e in args.experiments.split(",") if e.strip()),
         quick=args.quick, workers=args.workers, seed=args.seed, fast=args.fast,
         hold_s=args.hold_s, threshold=args.threshold, clutter_episodes=args.clutter_episodes,
-        progress=not args.no_progress,
+        progress=not args.no_progress, backend=args.backend,
     )
     try:
         done = reproduce(opts)
-    except ValueError as exc:
+    except (ValueError, OSError, ImportError, WorkerLost) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"interrupted: finished episodes are kept under {opts.out}; run the same command "
+              "again to continue", file=sys.stderr)
+        return 130
     print(f"wrote {', '.join(sorted(done))} under {opts.out}")
     return 0

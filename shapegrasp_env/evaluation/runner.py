@@ -1,27 +1,34 @@
-"""Run many episodes, in worker processes, writing one JSONL record per finished episode.
+"""Run many episodes, in worker processes or Ray actors, writing one JSONL record per episode.
 
 ``DIR/episodes.jsonl`` grows as episodes finish (an interrupted run keeps what it finished);
-``DIR/run.json`` holds the run's settings, and ``resume=True`` checks them and runs only the
-episodes not yet in the file. Every worker builds its own env and policy once.
+``DIR/run.json`` holds the run's settings and its provenance (command, git commit, package
+versions, resolved configs); ``resume=True`` checks the settings and runs only the episodes not
+yet in the file. Every worker builds its own env and policy once. ``DIR/.lock`` keeps a second
+live run out of the folder. A worker that dies is replaced and its episodes are run again (once),
+then recorded as errors; the run goes on.
 """
 
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
 import os
+import sys
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import gymnasium as gym
 from tqdm import tqdm
 
 from policies.scripted import DEFAULT_THRESHOLD
+from shapegrasp_env.envs.config import scenario_config
+from shapegrasp_env.evaluation.backends import JobFailure, check_backend, map_unordered
 from shapegrasp_env.evaluation.episodes import EpisodeSpec, run_episode
+from shapegrasp_env.evaluation.provenance import jsonable, run_provenance
+from shapegrasp_env.evaluation.runlock import run_lock
+from shapegrasp_env.sim.trial import TrialConfig
 
 ENV_IDS = {
     "tripod": "shapegrasp_env:ShapeGrasp-Tripod-v0",
@@ -70,16 +77,21 @@ def _init_worker(run: RunSpec) -> None:
     from policies import make_policy
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    try:
+    if "torch" in sys.modules or run.policy == "learned":
         import torch
 
         torch.set_num_threads(1)
-    except ImportError:
-        pass
     env = make_env(run.scenario, run.env_kwargs)
     _WORKER.update(
         run=run, env=env, policy=make_policy(run.policy, env, run.model, run.threshold)
     )
+
+
+def _close_worker() -> None:
+    env = _WORKER.pop("env", None)
+    _WORKER.clear()
+    if env is not None:
+        env.close()
 
 
 def _run_one(spec: EpisodeSpec) -> dict[str, Any]:
@@ -89,10 +101,25 @@ def _run_one(spec: EpisodeSpec) -> dict[str, Any]:
             _WORKER["env"], _WORKER["policy"], spec, run.scenario, single_view=run.single_view
         )
     except Exception as exc:  # recorded, counted and reported; the run goes on
-        record = {**spec.to_dict(), "scenario": run.scenario, "error": f"{type(exc).__name__}: "
-                  f"{exc}"}
+        record = error_record(run, spec, f"{type(exc).__name__}: {exc}")
     record["policy"] = run.policy
     return record
+
+
+def error_record(run: RunSpec, spec: EpisodeSpec, error: str) -> dict[str, Any]:
+    """The record of an episode that could not be run (counted apart from failures)."""
+    return {**spec.to_dict(), "scenario": run.scenario, "error": error, "policy": run.policy}
+
+
+def resolved_configs(run: RunSpec) -> dict[str, Any]:
+    """The env, perception and trial configs the run's envs resolve their kwargs to."""
+    kwargs = dict(run.env_kwargs)
+    env = scenario_config(run.scenario, fast=bool(kwargs.pop("fast", False)), **kwargs)
+    # as ShapeGraspEnv._trial_config builds it (tests/test_runner_faults.py compares the two)
+    trial = TrialConfig(hold_s=env.hold_s, lift_height=env.lift_height)
+    env_dict = jsonable(env)
+    perception = env_dict.pop("perception")
+    return {"env": env_dict, "perception": perception, "trial": jsonable(trial)}
 
 
 # ------------------------------------------------------------------------------ records
@@ -120,15 +147,25 @@ def _rewrite(path: Path, records: list[dict[str, Any]]) -> None:
     tmp.replace(path)
 
 
-def _prepare(out: Path, run: RunSpec, specs: Sequence[EpisodeSpec], resume: bool
-             ) -> list[dict[str, Any]]:
-    """Check/record the run settings; the records already done (resume) or none."""
-    out.mkdir(parents=True, exist_ok=True)
+Resume = bool | Literal["auto"]
+
+
+def _prepare(out: Path, run: RunSpec, specs: Sequence[EpisodeSpec], resume: Resume,
+             provenance: dict[str, Any]) -> list[dict[str, Any]]:
+    """Check/record the run settings; the records already done (resume) or none.
+
+    ``resume=True`` needs the folder's ``run.json``; ``"auto"`` resumes when there is one and
+    starts afresh when the folder holds no records.
+    """
     run_file, episodes_file = out / RUN_FILE, out / EPISODES_FILE
-    settings = {"run": run.to_dict(), "episodes": [s.to_dict() for s in specs]}
-    settings = json.loads(json.dumps(settings))
+    settings = json.loads(json.dumps({"run": run.to_dict(),
+                                      "episodes": [s.to_dict() for s in specs]}))
+    has_records = episodes_file.exists() and episodes_file.stat().st_size > 0
     if resume and run_file.exists():
-        saved = json.loads(run_file.read_text())
+        try:
+            saved = json.loads(run_file.read_text())
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"--resume: {run_file} is not valid JSON ({exc})") from None
         if saved.get("run") != settings["run"]:
             raise ValueError(
                 f"--resume: {run_file} was written for other settings {saved.get('run')}, "
@@ -136,17 +173,46 @@ def _prepare(out: Path, run: RunSpec, specs: Sequence[EpisodeSpec], resume: bool
             )
         if saved.get("episodes") != settings["episodes"]:
             raise ValueError(f"--resume: {run_file} lists other episodes (count or seeds)")
+        _warn_if_configs_changed(run_file, saved, provenance)
+        saved.setdefault("resumed", []).append(provenance)
+        _write_json(run_file, saved)
         records = read_records(episodes_file)
         _rewrite(episodes_file, records)  # drops a torn last line
         return records
-    if episodes_file.exists() and episodes_file.stat().st_size and not resume:
-        raise FileExistsError(
-            f"{episodes_file} already has records; pass --resume to continue or choose "
-            "another --out"
+    if resume is True:
+        raise FileNotFoundError(
+            f"--resume: {run_file} not found, so {out} holds no run to continue"
+            + (f" ({episodes_file} is left as it is)" if has_records else "")
+            + "; drop --resume to start a new run there"
         )
-    run_file.write_text(json.dumps(settings, indent=1))
+    if has_records:
+        raise FileExistsError(
+            f"{episodes_file} already has records"
+            + ("" if run_file.exists() else f" but no {RUN_FILE} (the settings they were run "
+               "with)")
+            + "; pass --resume to continue or choose another --out"
+        )
+    _write_json(run_file, {**settings, "provenance": provenance})
     episodes_file.write_text("")
     return []
+
+
+def _write_json(path: Path, value: dict[str, Any]) -> None:
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(value, indent=1))
+    tmp.replace(path)
+
+
+def _warn_if_configs_changed(run_file: Path, saved: dict[str, Any],
+                             provenance: dict[str, Any]) -> None:
+    """The same settings can resolve differently after a code change: say so, go on."""
+    before = saved.get("provenance", {}).get("configs")
+    if before is not None and before != provenance["configs"]:
+        changed = sorted(k for k in provenance["configs"]
+                         if before.get(k) != provenance["configs"][k])
+        print(f"warning: {run_file}: the same settings now resolve to other {', '.join(changed)} "
+              "config values than when the run started (code changed?); records of both are "
+              "mixed in this run", file=sys.stderr)
 
 
 def run_episodes(
@@ -154,70 +220,59 @@ def run_episodes(
     specs: Sequence[EpisodeSpec],
     out: str | Path,
     workers: int = 1,
-    resume: bool = False,
+    resume: Resume = False,
     progress: bool = True,
     on_record: Callable[[dict[str, Any]], None] | None = None,
+    backend: str = "process",
+    command: str | None = None,
+    retries: int = 1,
 ) -> list[dict[str, Any]]:
-    """Run every episode of ``specs`` not yet recorded in ``out``; all records, by index."""
+    """Run every episode of ``specs`` not yet recorded in ``out``; all records, by index.
+
+    ``backend``: "process" (local worker processes) or "ray" (Ray actors; ``RAY_ADDRESS``
+    names a cluster). ``retries``: how often the episodes of a worker that died are run
+    again before they are recorded as errors. ``command``: the command line for run.json.
+    Raises ``RunLocked`` while another live run uses ``out``.
+    """
     out = Path(out)
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
-    done = _prepare(out, run, specs, resume)
-    done_idx = {r["index"] for r in done}
-    todo = [s for s in specs if s.index not in done_idx]
-    records = list(done)
-    t0 = time.perf_counter()
-    bar = tqdm(total=len(specs), initial=len(done), desc=f"{run.scenario}/{run.policy}",
-               unit="ep", disable=not progress, dynamic_ncols=True)
-    with (out / EPISODES_FILE).open("a") as sink:
-
-        def keep(record: dict[str, Any]) -> None:
-            sink.write(json.dumps(record) + "\n")
-            sink.flush()
-            records.append(record)
-            bar.update(1)
-            if on_record is not None:
-                on_record(record)
-
-        if workers == 1 or len(todo) <= 1:
-            if todo:
-                _init_worker(run)
-                try:
-                    for spec in todo:
-                        keep(_run_one(spec))
-                finally:
-                    _WORKER.pop("env").close()
-                    _WORKER.clear()
-        else:
-            _run_parallel(run, todo, workers, keep)
-    bar.close()
-    _write_timing(out, len(todo), time.perf_counter() - t0, workers)
+    check_backend(backend)
+    if resume is True and not (out / RUN_FILE).exists():  # before the lock creates the folder
+        _prepare(out, run, specs, resume, {})
+    provenance = run_provenance(resolved_configs(run), command)
+    provenance.update(backend=backend, workers=workers)
+    with run_lock(out):
+        done = _prepare(out, run, specs, resume, provenance)
+        done_idx = {r["index"] for r in done}
+        todo = [s for s in specs if s.index not in done_idx]
+        records = list(done)
+        t0 = time.perf_counter()
+        bar = tqdm(total=len(specs), initial=len(done), desc=f"{run.scenario}/{run.policy}",
+                   unit="ep", disable=not progress, dynamic_ncols=True)
+        try:
+            with (out / EPISODES_FILE).open("a") as sink:
+                results = map_unordered(_init_worker, (run,), _run_one, todo, workers=workers,
+                                        backend=backend, retries=retries,
+                                        teardown=_close_worker)
+                for spec, record in results:
+                    if isinstance(record, JobFailure):
+                        record = error_record(run, spec, record.error)
+                    sink.write(json.dumps(record) + "\n")
+                    sink.flush()
+                    records.append(record)
+                    bar.update(1)
+                    if on_record is not None:
+                        on_record(record)
+        finally:
+            bar.close()
+        _write_timing(out, len(todo), time.perf_counter() - t0, workers, backend)
     return sorted(records, key=lambda r: r["index"])
 
 
-def _run_parallel(run: RunSpec, todo: Sequence[EpisodeSpec], workers: int,
-                  keep: Callable[[dict[str, Any]], None]) -> None:
-    """Keep at most 2 episodes per worker in flight so an interrupt loses little work."""
-    ctx = mp.get_context("spawn")  # no fork after torch/MuJoCo state exists in the parent
-    pending = list(reversed(todo))
-    with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
-                             initargs=(run,)) as pool:
-        in_flight = set()
-        try:
-            while pending or in_flight:
-                while pending and len(in_flight) < 2 * workers:
-                    in_flight.add(pool.submit(_run_one, pending.pop()))
-                finished, in_flight = wait(in_flight, return_when=FIRST_COMPLETED)
-                for fut in finished:
-                    keep(fut.result())
-        except BaseException:
-            for fut in in_flight:
-                fut.cancel()
-            raise
-
-
-def _write_timing(out: Path, n: int, seconds: float, workers: int) -> None:
+def _write_timing(out: Path, n: int, seconds: float, workers: int, backend: str) -> None:
     """Wall time of the last invocation (episodes run now, not resumed ones)."""
     timing = {"episodes_run": n, "wall_s": round(seconds, 2), "workers": workers,
+              "backend": backend,
               "episodes_per_s": round(n / seconds, 4) if seconds > 0 and n else None}
     (out / "timing.json").write_text(json.dumps(timing, indent=1))
