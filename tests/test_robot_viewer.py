@@ -31,3 +31,71 @@ def test_snapshot_writes_the_scene_as_png(tmp_path, no_gl_context):
     assert red_px.sum() > 200
     with pytest.raises(ValueError, match="no camera"):
         viewer.snapshot(scene, path, "nope")
+
+
+def _view_scene_main():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "view_scene.py"
+    spec = importlib.util.spec_from_file_location("view_scene_script", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.main
+
+
+@pytest.mark.parametrize("argv, listed", [
+    (["--object", "unicorn"], ("unknown object 'unicorn'", "cylinder", "ball", "soda_can")),
+    (["--kind", "clutter", "--object", "soda_can,unicorn"], ("'unicorn'", "tennis_ball")),
+    (["--camera", "bogus"], ("no camera 'bogus'", "overview", "wrist_depth")),
+])
+def test_view_scene_bad_choice_is_one_line_listing_the_valid_ones(tmp_path, capsys, argv,
+                                                                   listed):
+    out = tmp_path / "x.png"
+    assert _view_scene_main()([*argv, "--snapshot", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("view_scene.py: error:") and err.count("\n") == 1, err
+    assert all(word in err for word in listed), err
+    assert not out.exists()
+
+
+def test_clutter_view_places_all_five_objects_in_the_overview_camera():
+    """The clutter scene is the episode's: 5 objects (not the demo's 2), all on the table
+    and inside the overview camera's image."""
+    import mujoco
+
+    from shapegrasp_env.envs.view import episode_env
+    from shapegrasp_env.sim.camera_frames import camera_pose_opencv
+    from shapegrasp_env.sim.scene import TABLE_TOP_Z
+
+    env, info = episode_env("clutter", None, seed=3)
+    try:
+        scene = env.unwrapped._scene
+        assert len(info["objects"]) == len(scene.object_bodies) == 5
+        cam = mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_CAMERA, "overview")
+        T = camera_pose_opencv(scene.data, cam)
+        width, height = 960, 720
+        f = (height / 2) / np.tan(np.radians(scene.model.cam_fovy[cam]) / 2)
+        for body in scene.object_bodies:
+            p = scene.object_pos(body)
+            assert p[2] > TABLE_TOP_Z, (body, p)
+            c = T[:3, :3].T @ (p - T[:3, 3])
+            u, v = f * c[0] / c[2] + width / 2, f * c[1] / c[2] + height / 2
+            assert c[2] > 0 and 0 < u < width and 0 < v < height, (body, u, v)
+    finally:
+        env.close()
+
+
+@pytest.mark.gl
+def test_view_scene_snapshot_of_a_named_object(tmp_path, capsys, no_gl_context):
+    out = tmp_path / "can.png"
+    try:
+        rc = _view_scene_main()(["--object", "soda_can", "--snapshot", str(out),
+                                 "--width", "320", "--height", "240"])
+    except Exception as exc:  # no GL context on this machine
+        no_gl_context(exc)
+    assert rc == 0 and "table: soda_can" in capsys.readouterr().out
+    img = np.asarray(Image.open(out))
+    # the red can stands on the table in the overview camera's view
+    red_px = (img[..., 0] > 120) & (img[..., 1] < 50) & (img[..., 2] < 50)
+    assert img.shape == (240, 320, 3) and red_px.sum() > 20
