@@ -21,6 +21,7 @@ from shapegrasp_env.envs.candidates import (
     STRATEGIES,
     CandidateTable,
     build_table,
+    slot_context,
 )
 from shapegrasp_env.envs.config import ScenarioConfig, scenario_config
 from shapegrasp_env.envs.object_pool import ObjectPool
@@ -262,6 +263,8 @@ class ShapeGraspEnv(gym.Env):
             object_site=np.array([*scene_mod.OBJECT_SITE_XY, scene_mod.TABLE_TOP_Z]),
             camera_position=frame.world_T_camera[:3, 3],
             viewpoint_fraction=self._viewpoint / max(1, cfg.n_viewpoints - 1),
+            context=slot_context(scene, tracker, self._trial_config().approach_offset,
+                                 [i * dt for i in range(cfg.frames_per_viewpoint)]),
         )
         self._timings.update(
             sensor_ms=sensor_ms,
