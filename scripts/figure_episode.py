@@ -3,13 +3,16 @@
 and the scene before closing and after the lift and hold.
 
     MUJOCO_GL=egl python scripts/figure_episode.py --object soda_can --seed 0 \
-        --out docs/figures/episode.png
+        --out episode.png
+
+Default output: runs/figures/episode_<object>_seed<seed>.png.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import sys
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -23,30 +26,59 @@ import numpy as np  # noqa: E402
 import shapegrasp_env  # noqa: E402,F401
 from shapegrasp_env.envs.candidates import STRATEGIES  # noqa: E402
 from shapegrasp_env.sim import hand as hand_mod  # noqa: E402
+from shapegrasp_env.sim.objects import named_objects  # noqa: E402
+
+PROG = "figure_episode.py"
 
 COLOURS = dict(
     zip(STRATEGIES, ("tab:blue", "tab:red", "tab:green", "tab:purple", "gold"), strict=True)
 )
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog=PROG, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--scenario", choices=("tripod", "table"), default="table")
-    parser.add_argument("--object", default="soda_can")
-    parser.add_argument("--placement", default="upright")
-    parser.add_argument("--viewpoint", type=int, default=0)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", default="docs/figures/episode.png")
-    args = parser.parse_args()
+    p.add_argument("--scenario", choices=("tripod", "table"), default="table",
+                   help="the scene (default table)")
+    p.add_argument("--object", default="soda_can",
+                   help="a named object (docs/objects.md; default soda_can)")
+    p.add_argument("--placement", choices=("upright", "lying", "random"), default="upright",
+                   help="how the object is put down (default upright)")
+    p.add_argument("--viewpoint", type=int, default=0,
+                   help="index of the first of the paper's viewpoints, 0-4 (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
+    p.add_argument("--out", metavar="PNG",
+                   help="output file (default runs/figures/episode_<object>_seed<seed>.png)")
+    return p
 
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    names = sorted(named_objects())
+    if args.object not in names:
+        print(f"{PROG}: error: unknown object {args.object!r}; choose from: "
+              f"{', '.join(names)}", file=sys.stderr)
+        return 2
+    out = args.out or os.path.join("runs", "figures",
+                                   f"episode_{args.object}_seed{args.seed}.png")
     env = gym.make(
         f"ShapeGrasp-{args.scenario.capitalize()}-v0",
         render_mode="rgb_array",
         render_width=480,
         render_height=360,
     )
+    try:
+        return _figure(env, args, out)
+    except ValueError as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        env.close()
+
+
+def _figure(env: gym.Env, args: argparse.Namespace, out: str) -> int:
+    """Run the episode and draw it."""
     obs, info = env.reset(
         seed=args.seed,
         options={"object": args.object, "placement": args.placement, "viewpoint": args.viewpoint},
@@ -106,11 +138,12 @@ def main() -> None:
         ax.set_yticks([])
     fig.suptitle(f"{args.scenario}, {args.object}, seed {args.seed}")
     fig.tight_layout()
-    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    fig.savefig(args.out, dpi=90)
-    print(f"{args.object}: {result}; wrote {args.out}")
-    env.close()
+    os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
+    fig.savefig(out, dpi=90)
+    plt.close(fig)
+    print(f"{args.object}: {result}; wrote {out}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

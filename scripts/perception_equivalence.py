@@ -153,11 +153,12 @@ def main(argv: list[str] | None = None) -> int:
     rec.add_argument("--frames", required=True, help="output file (pickle)")
     rec.add_argument("--synthetic-only", action="store_true", help="no simulator frames")
     snap = sub.add_parser("snapshot", help="store the current code's detections")
-    snap.add_argument("--frames", required=True)
-    snap.add_argument("--out", required=True)
+    snap.add_argument("--frames", required=True, help="frame file written by record")
+    snap.add_argument("--out", required=True, help="output file of the detections (pickle)")
     cmp_ = sub.add_parser("compare", help="rerun and compare with a snapshot")
-    cmp_.add_argument("--frames", required=True)
-    cmp_.add_argument("--snapshot", required=True)
+    cmp_.add_argument("--frames", required=True, help="frame file written by record")
+    cmp_.add_argument("--snapshot", required=True,
+                      help="detections written by snapshot before the change")
     args = parser.parse_args(argv)
 
     if args.command == "record":

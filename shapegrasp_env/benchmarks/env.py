@@ -21,11 +21,12 @@ from shapegrasp_env.envs.candidates import CANDIDATE_FEATURES
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--scenario", choices=("tripod", "table", "clutter"), default="table")
+    parser.add_argument("--scenario", choices=("tripod", "table", "clutter"), default="table",
+                        help="the env to time (default table)")
     parser.add_argument("--fast", action="store_true", help="the fast (learning) configuration")
-    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     parser.add_argument("--episodes", type=int, default=8, help="episodes in all (per worker: /W)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0, help="seed of the first episode")
 
 
 def run_episodes(scenario: str, fast: bool, seeds: list[int]) -> tuple[int, float]:

@@ -6,6 +6,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from policies.scripted import DEFAULT_THRESHOLD
 from shapegrasp_env.evaluation.backends import BACKENDS, WorkerLost
@@ -19,7 +20,7 @@ def build_parser() -> argparse.ArgumentParser:
         "the same without the environment refinement), C clutter (5 objects). Each writes "
         "OUT/<experiment>/report.md and figures/; runs resume where they stopped."
     )
-    p.add_argument("--out", required=True)
+    p.add_argument("--out", required=True, help="output folder (one subfolder per experiment)")
     p.add_argument("--experiments", default="A,B,C", help="comma-separated subset of A,B,C")
     p.add_argument("--quick", action="store_true",
                    help="smoke version: 3-4 objects, 1 orientation / 2 viewpoints, 1 scene")
@@ -28,14 +29,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--backend", choices=BACKENDS, default="process",
                    help="where the workers run: local processes (default) or Ray actors "
                         "(RAY_ADDRESS=... joins a cluster)")
-    p.add_argument("--seed", type=SEED, default=0)
+    p.add_argument("--seed", type=SEED, default=0, help="base seed of the episodes (default 0)")
     p.add_argument("--fast", action="store_true", help="fast observation (0.6 s at 5 Hz)")
     p.add_argument("--hold-s", type=number_arg(float, 0.0),
                    help="hold time, s (default: the paper's 10 s)")
-    p.add_argument("--threshold", type=number_arg(float, 0.0, 1.0), default=DEFAULT_THRESHOLD)
+    p.add_argument("--threshold", type=number_arg(float, 0.0, 1.0), default=DEFAULT_THRESHOLD,
+                   help="score a pre-grasp needs to be predicted (default "
+                   f"{DEFAULT_THRESHOLD}; the paper gives none)")
     p.add_argument("--clutter-episodes", type=POSITIVE_INT, default=10,
                    help="seeded clutter scenes in C (default 10)")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
 
@@ -59,5 +62,45 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"interrupted: finished episodes are kept under {opts.out}; run the same command "
               "again to continue", file=sys.stderr)
         return 130
+    print(results_tables(done))
     print(f"wrote {', '.join(sorted(done))} under {opts.out}")
     return 0
+
+
+def results_tables(done: dict[str, Any]) -> str:
+    """The experiments' results as the README's tables (Markdown), from their summaries."""
+    from shapegrasp_env.evaluation.report import pct
+
+    def rate_ci(t: dict[str, Any]) -> str:
+        low, high = t["ci95_given_predicted"]
+        return f"{pct(t['success_given_predicted'])} [{100 * low:.1f}, {100 * high:.1f}]"
+
+    blocks: list[str] = []
+    if "A" in done:
+        rows = ["| strategy | trials | predicted | succeeded | success when predicted "
+                "(95 % Wilson) |", "|---|---|---|---|---|"]
+        rows += [f"| {t['strategy']} | {t['trials']} | {t['predicted']} | {t['successes']} | "
+                 f"{rate_ci(t)} |" for t in done["A"]["strategies"]]
+        blocks.append("\n".join([f"A, tripod ({len(done['A']['objects'])} objects):", *rows]))
+    if "B" in done:
+        without = {t["strategy"]: t for t in done.get("B_no_refine", {}).get("strategies", [])}
+        rows = ["| strategy | predicted | succeeded | success when predicted (95 % Wilson) | "
+                "without refinement: succeeded | success when predicted |",
+                "|---|---|---|---|---|---|"]
+        for t in done["B"]["strategies"]:
+            u = without.get(t["strategy"])
+            rows.append(f"| {t['strategy']} | {t['predicted']} | {t['successes']} | "
+                        f"{rate_ci(t)} | "
+                        + (f"{u['successes']} | {rate_ci(u)} |" if u else "n/a | n/a |"))
+        trials = sum(t["trials"] for t in done["B"]["strategies"])
+        blocks.append("\n".join([f"B, table ({len(done['B']['objects'])} objects, {trials} "
+                                  "trials):", *rows]))
+    if "C" in done:
+        c, r = done["C"], done["C"]["results"]
+        per = ", ".join(f"{s} {v['successes']}/{v['attempts']}"
+                        for s, v in r["per_strategy"].items() if v["attempts"])
+        blocks.append(f"C, clutter ({c['scenes']} scenes): {c['objects_cleared']} of "
+                      f"{c['objects_total']} objects cleared, {r['successes']} scenes cleared "
+                      f"completely, {pct(r['grasp_success_rate'])} success per attempt "
+                      f"({per or 'no attempts'}).")
+    return "\n\n".join(blocks)
