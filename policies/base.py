@@ -2,9 +2,9 @@
 
 Every policy, scripted or learned, answers ``predict(observation, state=None,
 episode_start=None, deterministic=True, action_masks=None) -> (action, state)`` so one
-evaluation loop serves all of them (design.md, "Policies"). ``observation`` is the env's Dict
-observation, single (``candidates`` of shape (K, F)) or batched ((N, K, F)); the action is a
-numpy integer array of shape () or (N,) accordingly.
+evaluation loop serves all of them (docs/evaluation.md, "Policies"). ``observation`` is the
+env's Dict observation, single (``candidates`` of shape (K, F)) or batched ((N, K, F)); the
+action is a numpy integer array of shape () or (N,) accordingly.
 """
 
 from __future__ import annotations

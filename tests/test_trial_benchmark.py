@@ -1,4 +1,5 @@
-"""``scripts/benchmark.py trial`` prints the contract's keys (design.md) as its last JSON line."""
+"""``scripts/benchmark.py trial`` prints its documented keys (``shapegrasp-bench --help``) as
+its last JSON line."""
 
 from __future__ import annotations
 

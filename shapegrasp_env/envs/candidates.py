@@ -1,8 +1,8 @@
 """The candidate table: tracked pre-grasps sorted into the action space's fixed slots.
 
 Slots are grouped by strategy in the order of ``STRATEGIES`` with ``slots_per_strategy``
-slots each, best score first within a strategy (design.md, "Spaces"). Each slot has one row of
-``CANDIDATE_FEATURES`` in the observation; an empty slot is a row of zeros.
+slots each, best score first within a strategy (docs/env.md, "Observation"). Each slot has
+one row of ``CANDIDATE_FEATURES`` in the observation; an empty slot is a row of zeros.
 """
 
 from __future__ import annotations

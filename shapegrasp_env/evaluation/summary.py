@@ -25,7 +25,8 @@ def object_clusters(records: Sequence[dict[str, Any]]) -> list[tuple[int, int]]:
 
 
 def summarize(records: Sequence[dict[str, Any]], scenario: str, policy: str) -> dict[str, Any]:
-    """The results.json dict of a run (design.md contract keys plus breakdowns).
+    """The results.json dict of a run (the keys in docs/evaluation.md, "scripts/evaluate.py",
+    plus breakdowns).
 
     ``per_object[name]``: episodes the object was in, ``successes`` (episodes in which it was
     lifted and held), ``predicted`` (episodes with a grasp attempted on it), attempts.

@@ -1,7 +1,7 @@
 """Pre-grasps from primitives, and the pre-grasp regions of the paper's Fig. 3.
 
-Hand frame (design.md): origin at the palm centre, +z the approach direction (out of the
-palm), +x from finger 3 toward the fingers 1/2 side; y = z x x.
+Hand frame (docs/robot.md, "Hand frame"): origin at the palm centre, +z the approach
+direction (out of the palm), +x from finger 3 toward the fingers 1/2 side; y = z x x.
 
 ```
    view along +z (from behind the palm, looking where it approaches; z into the page)

@@ -1,6 +1,6 @@
 """The hand-frame convention in one place, and a helper to build pre-grasp poses with it.
 
-Hand frame (design.md contract), origin at the ``palm`` site in the palm centre::
+Hand frame (contract, docs/robot.md "Hand frame"), origin at the ``palm`` site in the palm centre::
 
         finger 3            fingers 1, 2          +z: approach, out of the palm
            |                  |    |              +x: from finger 3 toward fingers 1/2
