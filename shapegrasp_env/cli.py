@@ -15,7 +15,11 @@ def bench_main(argv: Sequence[str] | None = None) -> int:
     """``shapegrasp-bench {sensor,perception,trial,env} [--json]``.
 
     Each benchmark lives in ``shapegrasp_env.benchmarks.<name>`` with ``add_arguments(parser)``
-    and ``run(args) -> dict``; the dict's keys are the contract in design.md.
+    and ``run(args) -> dict``. Keys of the JSON line (stable): sensor ``ms_per_frame``,
+    ``width``, ``height``; perception ``hz``, ``ms_per_frame``, ``stages``, ``width``,
+    ``height``; trial ``wall_s``, ``sim_s``, ``realtime_factor``; env ``episodes_per_s``,
+    ``workers``. What each measures: the README's "Speed" table, docs/sensor.md,
+    docs/perception.md ("Speed") and docs/robot.md ("Measured numbers").
     """
     parser = argparse.ArgumentParser(prog="shapegrasp-bench", description=bench_main.__doc__)
     sub = parser.add_subparsers(dest="benchmark", required=True)

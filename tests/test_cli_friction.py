@@ -118,3 +118,16 @@ def test_reproduce_paper_prints_the_results_tables(tmp_path, capsys, monkeypatch
     c = done["C"]
     assert f"{c['objects_cleared']} of {c['objects_total']} objects cleared" in out
     assert out.rstrip().endswith(f"under {tmp_path}")
+
+
+def test_help_and_code_point_to_docs_the_repo_ships(capsys):
+    """No ``design.md`` (a project file outside the repo) in ``shapegrasp-bench --help`` or in
+    the package's, policies' and scripts' sources."""
+    from shapegrasp_env.cli import bench_main
+
+    with pytest.raises(SystemExit):
+        bench_main(["--help"])
+    assert "design.md" not in capsys.readouterr().out
+    offending = [str(p.relative_to(ROOT)) for folder in ("shapegrasp_env", "policies", "scripts")
+                 for p in (ROOT / folder).rglob("*.py") if "design.md" in p.read_text()]
+    assert offending == []
