@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+from shapegrasp_env.evaluation import evaluate as evaluate_mod
+from shapegrasp_env.evaluation.episodes import EpisodeSpec
 from shapegrasp_env.evaluation.evaluate import build_parser, evaluate, main, recount
 from shapegrasp_env.evaluation.runner import RunSpec, read_records, run_episodes, seeded_specs
 from shapegrasp_env.evaluation.stats import wilson
@@ -104,6 +106,78 @@ def test_interrupt_and_resume_gives_the_uninterrupted_totals(full_run: Path,
     mine = sorted(read_records(tmp_path / "episodes.jsonl"), key=lambda r: r["index"])
     theirs = sorted(read_records(full_run / "episodes.jsonl"), key=lambda r: r["index"])
     assert [strip(r) for r in mine] == [strip(r) for r in theirs]
+    # the resume's provenance differs (command, time) and is added, the settings stay
+    saved = json.loads((tmp_path / "run.json").read_text())
+    assert saved["run"] == run.to_dict() and len(saved["resumed"]) == 1
+    assert saved["resumed"][0]["workers"] == 2 and saved["provenance"]["workers"] == 1
+
+
+def test_run_json_holds_the_provenance_and_the_resolved_configs(full_run: Path) -> None:
+    import gymnasium as gym
+    import mujoco
+    import numpy as np
+
+    from shapegrasp_env.evaluation.provenance import jsonable
+
+    prov = json.loads((full_run / "run.json").read_text())["provenance"]
+    assert prov["command"].startswith("python scripts/evaluate.py --scenario table")
+    assert "--out" in prov["command"] and prov["backend"] == "process"
+    commit = prov["git"]["commit"]
+    assert commit is None or (len(commit) == 40 and isinstance(prov["git"]["dirty"], bool))
+    versions = prov["versions"]
+    assert versions["mujoco"] == mujoco.__version__ and versions["numpy"] == np.__version__
+    assert versions["gymnasium"] == gym.__version__ and versions["python"].count(".") == 2
+    assert {"stable-baselines3", "sb3-contrib", "torch"} <= set(versions)
+    # the configs are those a worker's env resolves the run's kwargs to
+    env = gym.make("shapegrasp_env:ShapeGrasp-Table-v0", fast=True,
+                   objects=tuple(OBJECTS.split(",")), hold_s=1.0).unwrapped
+    try:
+        resolved = jsonable(env.config)
+        assert prov["configs"]["perception"] == resolved.pop("perception")
+        assert prov["configs"]["env"] == resolved
+        assert prov["configs"]["trial"] == jsonable(env._trial_config())
+    finally:
+        env.close()
+    assert prov["configs"]["env"]["hold_s"] == 1.0 and prov["configs"]["env"]["observe_s"] < 3
+
+
+def test_resume_without_run_json_refuses_and_keeps_the_records(tmp_path: Path, capsys) -> None:
+    records = tmp_path / "episodes.jsonl"
+    records.write_text('{"index": 0, "seed": 3}\n')
+    assert main([*BASE, "--out", str(tmp_path), "--resume"]) == 2
+    assert "run.json not found" in capsys.readouterr().err
+    assert records.read_text() == '{"index": 0, "seed": 3}\n'
+    assert main([*BASE, "--out", str(tmp_path / "new"), "--resume"]) == 2
+    assert not (tmp_path / "new").exists()  # a refused resume creates nothing
+
+
+def test_a_run_whose_episodes_all_errored_exits_1_and_says_so(tmp_path: Path, monkeypatch,
+                                                              capsys) -> None:
+    def unreachable_viewpoint(episodes: int, seed: int) -> list[EpisodeSpec]:
+        return [EpisodeSpec(i, seed + i, {"viewpoint": 99}) for i in range(episodes)]
+
+    monkeypatch.setattr(evaluate_mod, "seeded_specs", unreachable_viewpoint)
+    args = [*BASE, "--episodes", "2"]
+    assert main([*args, "--out", str(tmp_path / "a")]) == 1
+    out, err = capsys.readouterr()
+    assert "no episode completed, all 2 errored" in out and "0/0" not in out
+    assert "error: 2 of 2 episodes errored" in err and "viewpoint must be in" in err
+    assert json.loads((tmp_path / "a" / "results.json").read_text())["errors"] == 2
+    assert main([*args, "--max-error-share", "1", "--out", str(tmp_path / "b")]) == 0
+
+
+@pytest.mark.parametrize("flag,value", [("--hold-s", "nan"), ("--hold-s", "inf"),
+                                        ("--hold-s", "-1"), ("--seed", "-1"),
+                                        ("--workers", "0"), ("--threshold", "nan"),
+                                        ("--max-error-share", "2"), ("--episodes", "x")])
+def test_bad_numbers_are_refused_before_anything_runs(flag: str, value: str, tmp_path: Path,
+                                                      capsys) -> None:
+    argv = [*BASE, "--out", str(tmp_path / "run"), flag, value]  # the last one counts
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    assert exit_.value.code == 2
+    assert f"error: argument {flag}: " in capsys.readouterr().err.strip().splitlines()[-1]
+    assert not (tmp_path / "run").exists()
 
 
 def test_resume_with_other_settings_is_refused(full_run: Path) -> None:
