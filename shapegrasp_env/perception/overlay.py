@@ -96,6 +96,17 @@ def _label(rank: int, pg: PreGrasp) -> str:
     return f"{rank} {pg.strategy} {pg.score:.2f}{size}"
 
 
+def _inside(head: np.ndarray, tail: np.ndarray, w: int, h: int) -> np.ndarray:
+    """``tail`` moved toward ``head`` until it lies in the image (a margin of 6 px), so the
+    arrow's numbered tail is not cut off; unchanged when the head itself is outside."""
+    margin = 6.0
+    for t in np.linspace(1.0, 0.0, 21):
+        p = head + t * (tail - head)
+        if margin <= p[0] <= w - margin and margin <= p[1] <= h - margin:
+            return p
+    return tail
+
+
 def draw_overlay(depth: np.ndarray, intrinsics: CameraIntrinsics, world_T_camera: np.ndarray,
                  detection: Detection, path: str | Path, title: str | None = None,
                  max_drawn: int = MAX_DRAWN) -> Path:
@@ -139,6 +150,7 @@ def draw_overlay(depth: np.ndarray, intrinsics: CameraIntrinsics, world_T_camera
                      + camera_T_world[:3, 3], intrinsics)
         if not np.all(np.isfinite(uv)):
             continue
+        uv[0] = _inside(uv[1], uv[0], w, h)
         ax.annotate("", xy=uv[1], xytext=uv[0],
                     arrowprops=dict(arrowstyle="-|>", color=colour, lw=2, mutation_scale=14))
         ax.plot([], [], "-", color=colour, lw=2, label=_label(rank, pg))
@@ -153,7 +165,8 @@ def draw_overlay(depth: np.ndarray, intrinsics: CameraIntrinsics, world_T_camera
                 ha="center", va="center", bbox=dict(boxstyle="round,pad=0.2", fc=colour,
                                                     ec="none"))
     if drawn:
-        ax.legend(fontsize=7, loc="lower right", framealpha=0.8)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.01), ncol=2,
+                  frameon=False)  # below the image: it hides nothing
     ax.set_xlim(-0.5, w - 0.5)
     ax.set_ylim(h - 0.5, -0.5)
     ax.set_xticks([])
