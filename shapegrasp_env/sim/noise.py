@@ -107,18 +107,23 @@ def projector_shadow(z: np.ndarray, fx: float, baseline_m: float, side: int) -> 
     With the projector ``baseline_m`` along +x (``side=+1``), a scene point at column ``u`` is
     at projector column ``u - f b / z``. The point is occluded from the projector iff some
     pixel further right in the same row (the epipolar line) maps to a projector column at or
-    left of it, which is a running minimum over the row from the right.
+    left of it, which is a running minimum over the row from the right. Only rows where the
+    projector column fails to increase somewhere (at a finite right-hand value) can hold such a
+    pixel, so the running minimum is taken over those rows only.
     """
     if side < 0:  # mirror the problem so the projector is always to the right
         z = z[:, ::-1]
     with np.errstate(divide="ignore"):
         disparity = np.float32(fx * baseline_m) / z.astype(np.float32)  # inf where z == 0
-    cols = np.arange(z.shape[1], dtype=np.float32)
-    proj = cols[None, :] - disparity
+    proj = np.arange(z.shape[1], dtype=np.float32) - disparity
     proj[z <= 0] = np.inf  # nothing there: occludes nothing
-    right_min = np.minimum.accumulate(proj[:, ::-1], axis=1)[:, ::-1]
     shadow = np.zeros(z.shape, dtype=bool)
-    shadow[:, :-1] = (proj[:, :-1] >= right_min[:, 1:]) & (z[:, :-1] > 0)
+    right = proj[:, 1:]
+    rows = np.flatnonzero(((proj[:, :-1] >= right) & (right < np.inf)).any(axis=1))
+    if rows.size:
+        sub = proj[rows]
+        right_min = np.minimum.accumulate(sub[:, ::-1], axis=1)[:, ::-1]
+        shadow[rows, :-1] = (sub[:, :-1] >= right_min[:, 1:]) & (z[rows, :-1] > 0)
     return shadow[:, ::-1] if side < 0 else shadow
 
 
@@ -134,6 +139,122 @@ def edge_band(z: np.ndarray, threshold: float) -> np.ndarray:
     return band
 
 
+def standard_normals(rng: np.random.Generator, n: int) -> np.ndarray:
+    """``n`` float32 draws of N(0, 1) (the axial noise's)."""
+    return rng.standard_normal(n, dtype=np.float32)
+
+
+class DepthNoise:
+    """The noise model for one camera and image size, with its work buffers made once.
+
+    Gives the values of the functions above (same float32 operations in the same order), in
+    preallocated buffers: fresh image-sized temporaries cost more than the arithmetic here.
+    ``apply`` draws, in this order: the lateral offsets (2 normals per edge-band pixel), one
+    normal per pixel for the axial noise (``standard_normals``), one uniform per pixel at risk
+    of a grazing dropout.
+    """
+
+    def __init__(
+        self,
+        p: NoiseParams,
+        width: int,
+        height: int,
+        fx: float,
+        baseline_m: float,
+        min_range: float,
+        max_range: float,
+    ) -> None:
+        self.params, self.width, self.height = p, width, height
+        self.fx, self.baseline_m = fx, baseline_m
+        self.min_range, self.max_range = min_range, max_range
+        self._lateral_scale = width / p.native_width
+        self._grazing_start = np.float32(math.radians(p.grazing_start_deg))
+        self._levels = None  # disparity levels times depth: z = levels / steps
+        if p.disparity_step_px > 0:
+            fb = fx * p.native_width / width * baseline_m
+            self._levels = np.float32(fb / p.disparity_step_px)
+        n = width * height
+        self._f = [np.empty(n, dtype=np.float32) for _ in range(4)]
+        self._b = [np.empty(n, dtype=bool) for _ in range(2)]
+
+    def apply(
+        self, z: np.ndarray, cos_incidence: np.ndarray, rng: np.random.Generator
+    ) -> np.ndarray:
+        """Noisy float32 depth (a new array) from ideal z-depth ``z`` (H, W; 0 = no hit) and
+        |cos(incidence)|."""
+        p, height, width = self.params, self.height, self.width
+        if z.shape != (height, width) or cos_incidence.shape != (height, width):
+            raise ValueError(f"images are {z.shape}, this noise model is for {(height, width)}")
+        zf, cf, t1, t2 = self._f
+        valid, keep = self._b
+        np.copyto(zf, z.ravel(), casting="same_kind")
+        np.copyto(cf, cos_incidence.ravel(), casting="same_kind")
+        z2 = zf.reshape(height, width)
+        if p.shadow:
+            z2[projector_shadow(z2, self.fx, self.baseline_m, p.projector_side)] = 0.0
+
+        # Lateral noise: edge pixels take the depth of a neighbour drawn from N(0, sigma_L).
+        band = np.flatnonzero(edge_band(z2, p.edge_threshold_m))
+        if band.size:
+            th = np.arccos(np.clip(cf[band], 0.0, 1.0))
+            th_ratio = th / (np.float32(math.pi / 2) - np.minimum(th, np.float32(1.5)))
+            sigma_l = (p.lateral_sigma_px + p.lateral_angle_px * th_ratio) * self._lateral_scale
+            offs = rng.standard_normal((2, band.size), dtype=np.float32) * sigma_l
+            offs = np.rint(offs).astype(np.intp)
+            vv = np.clip(band // width + offs[0], 0, height - 1)
+            uu = np.clip(band % width + offs[1], 0, width - 1)
+            src = vv * width + uu
+            z_new, c_new = zf[src], cf[src]
+            zf[band], cf[band] = z_new, c_new
+
+        # Axial noise and quantization, dense over the image (cheaper than gathering the valid).
+        np.greater(zf, 0, out=valid)
+        theta = np.arccos(np.minimum(cf, np.float32(1.0), out=cf), out=cf)
+        zs = np.copyto(t2, np.float32(1.0)) or t2
+        np.copyto(zs, zf, where=valid)
+        zn = self._axial_sigma(zs, theta, out=zf, tmp=t1)  # zf is free from here on
+        zn *= standard_normals(rng, zn.size)
+        zn += zs
+        np.maximum(zn, np.float32(1e-3), out=zn)
+        if self._levels is not None:  # quantize(): levels / max(rint(levels / z), 1)
+            steps = np.divide(self._levels, zn, out=t1)
+            np.rint(steps, out=steps)
+            np.maximum(steps, np.float32(1.0), out=steps)
+            zq = np.divide(self._levels, steps)
+        else:
+            zq = zn.copy()
+        np.greater_equal(zq, self.min_range, out=keep)
+        keep &= valid
+        keep &= np.less_equal(zq, self.max_range, out=valid)
+        # Grazing dropouts: uniform draws only where the dropout probability is not zero.
+        risky = np.flatnonzero(keep & (theta > self._grazing_start))
+        if risky.size:
+            drop = rng.random(risky.size, dtype=np.float32) < grazing_dropout_probability(
+                p, theta[risky]
+            )
+            keep[risky[drop]] = False
+        zq[~keep] = 0.0
+        return zq.reshape(height, width)
+
+    def _axial_sigma(self, z: np.ndarray, theta: np.ndarray, out: np.ndarray, tmp: np.ndarray):
+        """``axial_sigma(p, z, theta)`` into ``out`` (``tmp``: scratch; ``theta`` kept)."""
+        p = self.params
+        ang = np.minimum(theta, np.float32(math.pi / 2 - 1e-3), out=tmp)
+        rest = np.subtract(np.float32(math.pi / 2), ang, out=out)
+        rest *= rest
+        ang *= ang
+        rest *= np.sqrt(z)
+        ang /= rest  # theta^2 / (rest^2 sqrt(z))
+        ang *= np.float32(p.sigma_angle_m)
+        dz = np.subtract(z, np.float32(p.sigma_quad_z0_m), out=out)
+        sigma = np.multiply(dz, np.float32(p.sigma_quad_m))
+        sigma *= dz
+        sigma += np.float32(p.sigma_base_m)
+        sigma += ang
+        np.copyto(out, sigma)
+        return out
+
+
 def apply_noise(
     p: NoiseParams,
     z: np.ndarray,
@@ -146,40 +267,5 @@ def apply_noise(
 ) -> np.ndarray:
     """Noisy float32 depth from ideal z-depth ``z`` (H, W; 0 = no hit) and |cos(incidence)|."""
     height, width = z.shape
-    z = np.array(z, dtype=np.float32, order="C")
-    cos_inc = np.array(cos_incidence, dtype=np.float32, order="C")
-    if p.shadow:
-        z[projector_shadow(z, fx, baseline_m, p.projector_side)] = 0.0
-    zf, cf = z.ravel(), cos_inc.ravel()
-
-    # Lateral noise: edge pixels take the depth of a neighbour drawn from N(0, sigma_L).
-    band = np.flatnonzero(edge_band(z, p.edge_threshold_m))
-    if band.size:
-        th = np.arccos(np.clip(cf[band], 0.0, 1.0))
-        th_ratio = th / (np.float32(math.pi / 2) - np.minimum(th, np.float32(1.5)))
-        sigma_l = (p.lateral_sigma_px + p.lateral_angle_px * th_ratio) * (width / p.native_width)
-        offs = np.rint(rng.standard_normal((2, band.size), dtype=np.float32) * sigma_l).astype(
-            np.intp
-        )
-        vv = np.clip(band // width + offs[0], 0, height - 1)
-        uu = np.clip(band % width + offs[1], 0, width - 1)
-        src = vv * width + uu
-        z_new, c_new = zf[src], cf[src]
-        zf[band], cf[band] = z_new, c_new
-
-    # Axial noise and quantization, dense over the image (cheaper than gathering the valid).
-    valid = zf > 0
-    theta = np.arccos(np.minimum(cf, np.float32(1.0)))
-    zs = np.where(valid, zf, np.float32(1.0))
-    zn = zs + axial_sigma(p, zs, theta) * rng.standard_normal(zf.size, dtype=np.float32)
-    zq = quantize(p, np.maximum(zn, np.float32(1e-3)), fx, width, baseline_m)
-    keep = valid & (zq >= min_range) & (zq <= max_range)
-    # Grazing dropouts: uniform draws only where the dropout probability is not zero.
-    risky = np.flatnonzero(keep & (theta > np.float32(math.radians(p.grazing_start_deg))))
-    if risky.size:
-        drop = rng.random(risky.size, dtype=np.float32) < grazing_dropout_probability(
-            p, theta[risky]
-        )
-        keep[risky[drop]] = False
-    out = np.where(keep, zq, np.float32(0.0))
-    return out.reshape(height, width)
+    model = DepthNoise(p, width, height, fx, baseline_m, min_range, max_range)
+    return model.apply(z, cos_incidence, rng)
