@@ -25,6 +25,15 @@ from shapegrasp_env.envs.candidates import (
 )
 from shapegrasp_env.envs.config import ScenarioConfig, scenario_config
 from shapegrasp_env.envs.object_pool import ObjectPool
+from shapegrasp_env.envs.recording import (
+    CAMERAS,
+    RECORDING_SHADOW_SIZE,
+    Decorate,
+    FrameRecorder,
+    PregraspMarker,
+    RecordedFrame,
+    side_camera,
+)
 from shapegrasp_env.envs.timings import StageTimings
 from shapegrasp_env.perception import HypothesisTracker, PerceptionPipeline, centroid_pregrasp
 from shapegrasp_env.sim import arm, physics, placement
@@ -40,15 +49,31 @@ MAX_PLACEMENT_TRIES = 20
 class ShapeGraspEnv(gym.Env):
     """Shared implementation of the ShapeGrasp environments (see the subclasses' docs)."""
 
-    metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 10}
+    metadata = {
+        "render_modes": ["human", "rgb_array", "rgb_array_list", "depth_array"],
+        "render_fps": 10,
+    }
     scene_kind: str = "table"
 
-    def __init__(self, render_mode: str | None = None, fast: bool = False, **kwargs: Any) -> None:
+    def __init__(self, render_mode: str | None = None, fast: bool = False,
+                 render_fps: float | None = None, render_camera: str = "overview",
+                 **kwargs: Any) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']}"
             )
         self.render_mode = render_mode
+        if render_fps is not None:
+            if not (isinstance(render_fps, int | float) and 0 < render_fps < float("inf")):
+                raise ValueError(f"render_fps must be a positive number, got {render_fps!r}")
+            self.metadata = {**type(self).metadata, "render_fps": float(render_fps)}
+        if render_camera not in CAMERAS:
+            raise ValueError(f"render_camera {render_camera!r} is not one of {list(CAMERAS)}")
+        self.render_camera = render_camera
+        # "rgb_array_list": frames every 1/render_fps s of simulated time (recording.py)
+        self._recorder: FrameRecorder | None = None
+        if render_mode == "rgb_array_list":
+            self._recorder = FrameRecorder(self._render_rgb, self.metadata["render_fps"])
         self.config: ScenarioConfig = scenario_config(self.scene_kind, fast=fast, **kwargs)
         cfg = self.config
         self.pool = ObjectPool.from_config(cfg)
@@ -108,6 +133,8 @@ class ShapeGraspEnv(gym.Env):
         self._scene = self._settled_scene(options)
         scene = self._scene
         self._sensor = DepthSensor(scene.model, self.config.sensor)
+        if self._recorder is not None:
+            self._recorder.attach(scene)
         self._remaining = list(scene.object_bodies)
         target = np.mean([scene.object_pos(b) for b in self._remaining], axis=0)
         self._viewpoints = paper_viewpoints(target)[: self.config.n_viewpoints]
@@ -163,9 +190,13 @@ class ShapeGraspEnv(gym.Env):
             return self._obs(), 0.0, terminated, truncated, self._info(outcome=outcome_info)
         t0 = time.perf_counter()
         object_body = self._target_body(pregrasp)
+        trial_config = self._trial_config()
+        if self._recorder is not None:
+            self._recorder.marker = PregraspMarker(pregrasp.pose, trial_config.approach_offset)
         outcome = trial_mod.run_grasp_trial(
-            self._scene, pregrasp.pose, pregrasp.preshape, self._trial_config(), object_body
+            self._scene, pregrasp.pose, pregrasp.preshape, trial_config, object_body
         )
+        arm.announce_phase(self._scene, "held" if outcome.success else f"failed: {outcome.reason}")
         self._timings["trial_ms"] = (time.perf_counter() - t0) * 1e3
         self._sim_time += outcome.sim_time
         outcome_info = {
@@ -228,9 +259,12 @@ class ShapeGraspEnv(gym.Env):
         """Move to the current viewpoint, watch for ``observe_s``, fill the candidate table."""
         cfg = self.config
         scene, sensor = self._scene, self._sensor
+        if self._recorder is not None:
+            self._recorder.marker = None
         t0 = time.perf_counter()
         frame = self._move_to_viewpoint()
         self._timings["move_ms"] = (time.perf_counter() - t0) * 1e3
+        arm.announce_phase(scene, f"observing from viewpoint {self._viewpoint}")
         tracker = HypothesisTracker(cfg.perception.tracking)
         perceive_ms = sensor_ms = 0.0
         dt = 1.0 / cfg.sensor_hz
@@ -305,6 +339,7 @@ class ShapeGraspEnv(gym.Env):
         """
         self._unreachable_viewpoint = False
         for index in range(self._viewpoint, len(self._viewpoints)):
+            arm.announce_phase(self._scene, f"moving to viewpoint {index}")
             try:
                 frame = observe_from(self._scene, self._sensor, self._viewpoints[index],
                                      self.np_random)
@@ -372,6 +407,8 @@ class ShapeGraspEnv(gym.Env):
             return self._obs()["depth"]
         if self.render_mode == "rgb_array":
             return self._render_rgb()
+        if self.render_mode == "rgb_array_list":
+            return [frame.image for frame in self.recorded_frames()]
         if self._viewer is None:
             import mujoco.viewer
 
@@ -379,19 +416,36 @@ class ShapeGraspEnv(gym.Env):
         self._viewer.sync()
         return None
 
-    def _render_rgb(self) -> np.ndarray:
+    def recorded_frames(self) -> list[RecordedFrame]:
+        """``render_mode="rgb_array_list"``: the frames since the last call, ``render()`` or
+        ``reset()``, with their simulated time and protocol phase (what ``render()`` returns,
+        images only)."""
+        if self._recorder is None:
+            raise RuntimeError(
+                f"recorded_frames() needs render_mode='rgb_array_list', not {self.render_mode!r}"
+            )
+        return self._recorder.pop()
+
+    def _render_rgb(self, decorate: Decorate | None = None) -> np.ndarray:
         try:
             if self._renderer is None:
+                if self._recorder is not None:  # many frames: a cheaper shadow map
+                    quality = self._scene.model.vis.quality
+                    quality.shadowsize = min(quality.shadowsize, RECORDING_SHADOW_SIZE)
                 self._renderer = mujoco.Renderer(
                     self._scene.model, self.config.render_height, self.config.render_width
                 )
         except Exception as exc:  # MuJoCo raises plain Exceptions when no GL context exists
             raise RuntimeError(
-                "render_mode='rgb_array' needs an OpenGL context; on a machine without a screen "
+                f"render_mode={self.render_mode!r} needs an OpenGL context; on a machine without "
+                "a screen "
                 "set MUJOCO_GL=egl (or osmesa) before importing mujoco. Original error: "
                 f"{exc}"
             ) from exc
-        self._renderer.update_scene(self._scene.data, camera="overview")
+        camera = side_camera() if self.render_camera == "side" else self.render_camera
+        self._renderer.update_scene(self._scene.data, camera=camera)
+        if decorate is not None:
+            decorate(self._renderer.scene)
         return self._renderer.render().copy()
 
     def _close_scene(self) -> None:
@@ -447,10 +501,15 @@ _COMMON_DOC = """
     ``max_attempts`` attempts or "next viewpoint" at the last viewpoint.
 
     ## Arguments
-    ``gym.make(id, render_mode=None, fast=False, **overrides)``: ``render_mode`` is one of
-    "human" (MuJoCo viewer), "rgb_array" (scene camera; needs OpenGL, e.g. ``MUJOCO_GL=egl``),
-    "depth_array" (the wrist sensor). ``fast=True`` selects the learning configuration (0.6 s
-    observation at 5 Hz instead of 3 s at 10 Hz, same physics). Any field of
+    ``gym.make(id, render_mode=None, fast=False, render_fps=None, render_camera="overview",
+    **overrides)``: ``render_mode`` is one of "human" (MuJoCo viewer), "rgb_array" (scene
+    camera ``render_camera``: "overview" or "side"; needs OpenGL, e.g. ``MUJOCO_GL=egl``),
+    "rgb_array_list" (the same camera every ``1 / render_fps`` s of simulated time, default
+    ``metadata["render_fps"]`` = 10: ``render()`` returns the frames since the last
+    ``render()``/``reset()``, viewpoint moves, observation and the grasp trial with the chosen
+    pre-grasp drawn), "depth_array" (the wrist sensor). ``fast=True`` selects
+    the learning configuration (0.6 s observation at 5 Hz instead of 3 s at 10 Hz, same
+    physics). Any field of
     ``shapegrasp_env.envs.config.ScenarioConfig`` can be overridden: ``objects``,
     ``procedural``, ``procedural_seed``, ``objects_dir``, ``placement``, ``n_viewpoints``,
     ``slots_per_strategy``, ``observe_s``, ``sensor_hz``, ``hold_s``, ``sensor={...}``,

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol
 
 import mujoco
 import numpy as np
@@ -223,17 +224,46 @@ def min_jerk(s: float) -> tuple[float, float]:
     return 10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4
 
 
+class StepObserver(Protocol):
+    """Watches the simulation of a scene (e.g. a video recorder); it reads state, never writes.
+
+    ``after_step`` runs after every control period of ``run_control`` (every physics motion
+    of the arm goes through it: viewpoint moves, holding still, the grasp trial);
+    ``phase`` is told where the protocol is (``announce_phase``).
+    """
+
+    def after_step(self, scene) -> None: ...
+
+    def phase(self, name: str) -> None: ...
+
+
+def set_step_observer(scene, observer: StepObserver | None) -> None:
+    """Install ``observer`` on ``scene`` (None removes it). Without one the loop is unchanged."""
+    scene.step_observer = observer
+
+
+def announce_phase(scene, name: str) -> None:
+    """Tell the scene's step observer, if any, that the protocol entered phase ``name``."""
+    observer = getattr(scene, "step_observer", None)
+    if observer is not None:
+        observer.phase(name)
+
+
 def run_control(scene, arm: ArmController, duration: float,
                 each_step: Callable[[], bool | None] | None = None) -> bool:
     """Run control + physics for ``duration`` s; ``each_step`` (after each period) may stop the
-    loop early by returning True, in which case True is returned."""
+    loop early by returning True, in which case True is returned. The scene's step observer
+    (``set_step_observer``), if any, sees the state after each period."""
     n = max(1, math.ceil(duration / arm.dt - 1e-9))
     m, d = scene.model, scene.data
+    observer = getattr(scene, "step_observer", None)
     for _ in range(n):
         if each_step is not None and each_step():
             return True
         arm.update()
         physics.step(m, d, arm.nsub)
+        if observer is not None:
+            observer.after_step(scene)
     return False
 
 

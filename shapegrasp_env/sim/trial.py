@@ -13,6 +13,9 @@ intermediate pose, or the palm ended farther than the tolerances from the pre-gr
 touching something during the approach), ``no_contact`` (after closing no hand geom touches
 the object), ``slipped`` (hand contact lost during the lift, or the object did not rise with
 the hand), ``dropped`` (lost during the hold), ``sim_error`` (a MuJoCo warning or non-finite state).
+
+A step observer on the scene (``arm.set_step_observer``, e.g. a video recorder) sees every
+control period and is told the phases ``transit``, ``approach``, ``close``, ``lift``, ``hold``.
 """
 
 from __future__ import annotations
@@ -165,6 +168,7 @@ def _trial(scene, T_pg: np.ndarray, preshape: str, config: TrialConfig, obj: str
         details["unreachable"] = "pre-grasp" if q_pg is None else "intermediate"
         raise _Abort("unreachable")
 
+    arm_mod.announce_phase(scene, "transit")
     arm = ArmController(scene, config.arm)
     hand = HandController(scene.model, d, scene.config.hand)
     hand.open()
@@ -211,6 +215,7 @@ def _trial(scene, T_pg: np.ndarray, preshape: str, config: TrialConfig, obj: str
         touched[0] = touched[0] or _robot_touching(scene)
         arm_touched[0] = arm_touched[0] or _robot_touching(scene, arm_geoms)
 
+    arm_mod.announce_phase(scene, "approach")
     _line(scene, arm, hand, T_pg, config.approach_s, config.compliant_scale,
           config.compliant_fraction, watch_touch)
     arm.hold_pose(T_pg, config.compliant_scale)
@@ -248,6 +253,7 @@ def _trial(scene, T_pg: np.ndarray, preshape: str, config: TrialConfig, obj: str
             traj["tip_env"].append(_touching_environment(scene, outer_geoms))
         return hand.closed
 
+    arm_mod.announce_phase(scene, "close")
     hand.start_close()
     t_close = d.time
     run_control(scene, arm, scene.config.hand.close_timeout_s + 0.1, close_step)
@@ -284,6 +290,7 @@ def _trial(scene, T_pg: np.ndarray, preshape: str, config: TrialConfig, obj: str
         hand.update(arm.dt)
         return watch.lost()
 
+    arm_mod.announce_phase(scene, "lift")
     if run_control(scene, arm, config.lift_s + config.settle_s, lift_step):
         raise _Abort("slipped")
     rise = float(scene.object_pos(obj)[2]) - z_start
@@ -295,6 +302,7 @@ def _trial(scene, T_pg: np.ndarray, preshape: str, config: TrialConfig, obj: str
         hand.update(arm.dt)
         return watch.lost()
 
+    arm_mod.announce_phase(scene, "hold")
     if run_control(scene, arm, config.hold_s, hold_step):
         details["dropped_after_s"] = d.time - t_lift - config.lift_s - config.settle_s
         raise _Abort("dropped")
