@@ -20,6 +20,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--timesteps", type=int,
                    help="override the config's timesteps (at least one rollout, ppo.n_steps x "
                    "n_envs; rounded up to whole rollouts, with a warning)")
+    p.add_argument("--data", metavar="DIR",
+                   help="train on this trial collection (scripts/collect.py) replayed instead of "
+                   "simulating (overrides the config's data)")
     p.add_argument("--out", required=True,
                    help="output folder; one that already holds a run is refused unless "
                    "--resume or --force")
@@ -37,7 +40,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from shapegrasp_env.evaluation.training import eval_log, load_config, train
 
     try:
-        config = load_config(args.config, args.timesteps)
+        config = load_config(args.config, args.timesteps, data=args.data)
         path = train(config, args.out, resume=args.resume, force=args.force)
     except (ConfigError, ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)

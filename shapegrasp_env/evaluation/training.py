@@ -13,6 +13,8 @@ import math
 import shutil
 import time
 import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -20,12 +22,15 @@ from typing import Any, Literal
 import gymnasium as gym
 import numpy as np
 import yaml
+from stable_baselines3.common.callbacks import BaseCallback
 
+from policies import make_policy
 from policies.learned import CandidateObservation, with_observation_space
 from policies.slot_network import SlotSharedPolicy, TableExtractor
 from shapegrasp_env.config import ConfigError, from_yaml, replace, to_dict
 from shapegrasp_env.envs.config import scenario_config
 from shapegrasp_env.envs.object_pool import ObjectPool
+from shapegrasp_env.evaluation.replay_eval import oracle_success, replay_success
 from shapegrasp_env.evaluation.runner import ENV_IDS
 
 
@@ -97,8 +102,16 @@ class TrainConfig:
     eval_seed: int = 10_000  # evaluation episodes use seeds eval_seed + i
     checkpoint_freq: int = 5_000  # total env steps between checkpoints
     ppo: PPOConfig = field(default_factory=PPOConfig)
+    # Replay training: `data` is a collection folder (scripts/collect.py); the envs replay its
+    # tables (envs.replay) instead of simulating, env/train_objects/eval_objects are unused,
+    # and val_fraction of its objects (drawn with split_seed) are held out for validation.
+    data: str | None = None
+    val_fraction: float = 0.2
+    split_seed: int = 0
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.val_fraction < 1.0:
+            raise ConfigError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
         for name in ("timesteps", "n_envs", "eval_freq", "eval_episodes", "checkpoint_freq"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -146,15 +159,24 @@ class TrainConfig:
         return kwargs
 
 
-def load_config(path: str | Path, timesteps: int | None = None) -> TrainConfig:
+def load_config(path: str | Path, timesteps: int | None = None,
+                data: str | Path | None = None) -> TrainConfig:
+    """The YAML preset with the CLI's overrides; ConfigError naming what is wrong."""
     config = from_yaml(TrainConfig, path)
     if timesteps is not None:
         config = replace(config, {"timesteps": timesteps})
+    if data is not None:
+        config = replace(config, {"data": str(data)})
+    if config.data is not None and not (Path(config.data) / "run.json").is_file():
+        raise ConfigError(f"data: {config.data} is not a trial collection (no run.json; make "
+                          "one with scripts/collect.py)")
     return config
 
 
 def object_split(config: TrainConfig) -> dict[str, Any]:
     """The training and evaluation object sets; ConfigError if they share an object."""
+    if config.data is not None:
+        return replay_split(config)[0]
     split = {}
     for name in ("train", "eval"):
         kwargs = config.env_kwargs(name)
@@ -164,6 +186,27 @@ def object_split(config: TrainConfig) -> dict[str, Any]:
     if shared:
         raise ConfigError(f"train and eval object sets overlap: {sorted(shared)}")
     return split
+
+
+def replay_split(config: TrainConfig) -> tuple[dict[str, Any], dict[str, np.ndarray],
+                                               np.ndarray, np.ndarray]:
+    """(split record, the collection's arrays, train and validation episode positions)."""
+    from shapegrasp_env.envs.replay import split_by_object
+    from shapegrasp_env.evaluation.collection import load_collection
+
+    data = load_collection(config.data)
+    train_eps, val_eps = split_by_object(data, config.val_fraction, config.split_seed)
+    if len(train_eps) == 0:
+        raise ConfigError(f"data: {config.data} has no usable episode to train on")
+    objects = data["episode_object"]
+    split = {"train": {"source": f"collection:{config.data}",
+                       "objects": sorted(set(objects[train_eps].tolist())),
+                       "episodes": len(train_eps)},
+             "eval": {"source": f"collection:{config.data} (validation split, seed "
+                                f"{config.split_seed})",
+                      "objects": sorted(set(objects[val_eps].tolist())),
+                      "episodes": len(val_eps)}}
+    return split, data, train_eps, val_eps
 
 
 def make_env(scenario: str, kwargs: dict[str, Any]) -> gym.Env:
@@ -186,8 +229,7 @@ class _EnvFactory:
         return make_env(self.scenario, self.kwargs)
 
 
-def _callbacks(config: TrainConfig, out: Path, eval_env: Any) -> list[Any]:
-    from sb3_contrib.common.maskable.callbacks import MaskableEvalCallback
+def _callbacks(config: TrainConfig, out: Path, eval_callback: Any) -> list[Any]:
     from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
     from tqdm import tqdm
 
@@ -236,10 +278,7 @@ def _callbacks(config: TrainConfig, out: Path, eval_env: Any) -> list[Any]:
         GraspStats(),
         CheckpointCallback(max(1, config.checkpoint_freq // per_env), str(out / "checkpoints"),
                            name_prefix="model"),
-        MaskableEvalCallback(eval_env, n_eval_episodes=config.eval_episodes,
-                             eval_freq=max(1, config.eval_freq // per_env),
-                             best_model_save_path=str(out / "eval"), log_path=str(out / "eval"),
-                             deterministic=True, verbose=0),
+        *([eval_callback] if eval_callback is not None else []),
     ]
 
 
@@ -293,25 +332,24 @@ def train(config: TrainConfig, out: str | Path, resume: bool = False,
 
     ``timesteps`` that are not whole rollouts are rounded up (a warning says so and
     ``training.json`` records both numbers). ``model.zip`` is written only when training
-    completes; an interrupt (Ctrl-C) saves ``model_interrupted.zip``.
+    completes; an interrupt (Ctrl-C) saves ``model_interrupted.zip``. ``run.json`` records
+    the provenance (command, git commit, versions, resolved configs).
     """
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+    from shapegrasp_env.evaluation.provenance import run_provenance
 
     out = prepare_out(config, out, resume=resume, force=force)
     if config.trained_timesteps != config.timesteps:
         warnings.warn(f"timesteps {config.timesteps} is not a whole number of rollouts "
                       f"({config.rollout_steps} steps each): training "
                       f"{config.trained_timesteps}", stacklevel=2)
-    split = object_split(config)
+    if config.data is not None:
+        split, venv, eval_callback, env_config = _replay_envs(config, out)
+    else:
+        split, venv, eval_callback, env_config = _simulated_envs(config, out)
     (out / "config.yaml").write_text(yaml.safe_dump(to_dict(config), sort_keys=False))
     (out / "split.json").write_text(json.dumps(split, indent=1))
-    factories = [_EnvFactory(config.scenario, config.env_kwargs("train"))
-                 for _ in range(config.n_envs)]
-    vec_cls = SubprocVecEnv if config.vec_env == "subproc" and config.n_envs > 1 else DummyVecEnv
-    venv = vec_cls(factories)
-    venv.seed(config.seed)
-    eval_env = DummyVecEnv([_EnvFactory(config.scenario, config.env_kwargs("eval"))])
-    eval_env.seed(config.eval_seed)
+    (out / "run.json").write_text(json.dumps(
+        run_provenance({"train": config, "env": env_config}), indent=1))
     try:
         model = _model(config, venv, out, resume)
         done = int(model.num_timesteps)
@@ -319,25 +357,73 @@ def train(config: TrainConfig, out: str | Path, resume: bool = False,
         t0 = time.perf_counter()
         warnings.filterwarnings("ignore", message="Training and eval env are not of the same type")
         try:
-            model.learn(total_timesteps=remaining, callback=_callbacks(config, out, eval_env),
+            model.learn(total_timesteps=remaining,
+                        callback=_callbacks(config, out, eval_callback),
                         tb_log_name="maskable_ppo", reset_num_timesteps=not resume)
         except KeyboardInterrupt:
             _save(model, venv, out / "model_interrupted.zip")
             raise
         wall = time.perf_counter() - t0
         path = _save(model, venv, out / "model.zip")
-        (out / "training.json").write_text(json.dumps(
-            {"timesteps_requested": config.timesteps, "timesteps": int(model.num_timesteps),
-             "timesteps_this_run": int(model.num_timesteps) - done, "resumed": resume,
-             "wall_s": round(wall, 1),
-             "steps_per_s": round((model.num_timesteps - done) / wall, 3) if wall > 0 else None,
-             "n_envs": config.n_envs}, indent=1))
+        record = {"timesteps_requested": config.timesteps, "timesteps": int(model.num_timesteps),
+                  "timesteps_this_run": int(model.num_timesteps) - done, "resumed": resume,
+                  "wall_s": round(wall, 1),
+                  "steps_per_s": round((model.num_timesteps - done) / wall, 3) if wall > 0
+                  else None,
+                  "n_envs": config.n_envs}
+        validation = getattr(eval_callback, "history", None)
+        if validation:
+            record["validation"] = validation
+        (out / "training.json").write_text(json.dumps(record, indent=1))
     finally:
         venv.close()
-        eval_env.close()
+        closer = getattr(eval_callback, "eval_env", None)
+        if closer is not None:
+            closer.close()
     return path
 
 
+def _simulated_envs(config: TrainConfig, out: Path) -> tuple[dict, Any, Any, Any]:
+    """Training envs of the real simulator and the evaluation callback on held-out objects."""
+    from sb3_contrib.common.maskable.callbacks import MaskableEvalCallback
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    split = object_split(config)
+    factories = [_EnvFactory(config.scenario, config.env_kwargs("train"))
+                 for _ in range(config.n_envs)]
+    vec_cls = SubprocVecEnv if config.vec_env == "subproc" and config.n_envs > 1 else DummyVecEnv
+    venv = vec_cls(factories)
+    venv.seed(config.seed)
+    eval_env = DummyVecEnv([_EnvFactory(config.scenario, config.env_kwargs("eval"))])
+    eval_env.seed(config.eval_seed)
+    callback = MaskableEvalCallback(
+        eval_env, n_eval_episodes=config.eval_episodes,
+        eval_freq=max(1, config.eval_freq // config.n_envs),
+        best_model_save_path=str(out / "eval"), log_path=str(out / "eval"),
+        deterministic=True, verbose=0)
+    return split, venv, callback, scenario_config(config.scenario,
+                                                  **config.env_kwargs("train"))
+
+
+def _replay_envs(config: TrainConfig, out: Path) -> tuple[dict, Any, Any, Any]:
+    """Replay envs over the collection's training episodes, validation on the held-out ones."""
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from shapegrasp_env.envs.replay import ReplayEnv
+
+    split, data, train_eps, val_eps = replay_split(config)
+    run = json.loads((Path(config.data) / "run.json").read_text())
+    scenario = run.get("settings", {}).get("scenario", config.scenario)
+
+    def factory() -> gym.Env:
+        return CandidateObservation(Monitor(ReplayEnv(data, train_eps, scenario=scenario)))
+
+    venv = DummyVecEnv([factory for _ in range(config.n_envs)])  # no physics: one process
+    venv.seed(config.seed)
+    val_env = ReplayEnv(data, val_eps, scenario=scenario) if len(val_eps) else None
+    callback = _ReplayValidation(val_env, config.eval_freq // config.n_envs, out / "eval")
+    return split, venv, callback, run.get("settings", {})
 def _model(config: TrainConfig, venv: Any, out: Path, resume: bool) -> Any:
     """A new MaskablePPO for ``config``, or (``resume``) the run's saved one on ``venv``."""
     from sb3_contrib import MaskablePPO
@@ -374,13 +460,71 @@ def _model(config: TrainConfig, venv: Any, out: Path, resume: bool) -> Any:
     )
 
 
+@contextmanager
+def _env_space(model: Any, venv: Any) -> Iterator[Any]:
+    """``model`` answering for the env's own observation space (depth included) inside the
+    block, for the depth-free rollout view again after it."""
+    rollout_space = model.observation_space
+    with_observation_space(model, venv.get_attr("full_observation_space", [0])[0])
+    try:
+        yield model
+    finally:
+        with_observation_space(model, rollout_space)
+
+
 def _save(model: Any, venv: Any, path: Path) -> Path:
-    """Save ``model`` with the env's own observation space (depth included), so plain
+    """Save ``model`` with the env's own observation space, so plain
     ``MaskablePPO.load(path).predict(obs)`` works on the env's observation."""
-    full_space = venv.get_attr("full_observation_space", [0])[0]
-    with_observation_space(model, full_space)
-    model.save(str(path))
+    with _env_space(model, venv):
+        model.save(str(path))
     return path
+
+
+class _ReplayValidation(BaseCallback):
+    """Every ``freq`` calls, the deterministic policy on every validation episode;
+    the best one is saved as ``eval/best_model.zip``; ``history`` holds the scores with
+    the descriptor policy's and the ceiling's on the same episodes."""
+
+    def __init__(self, val_env: Any, freq: int, folder: Path) -> None:
+        super().__init__()
+        self.eval_env, self.freq, self.folder = val_env, max(1, freq), folder
+        self.history: dict[str, Any] = {}
+        self.best = -1.0
+
+    def _on_training_start(self) -> None:
+        if self.eval_env is None:
+            return
+        descriptor = replay_success(make_policy("descriptor", self.eval_env), self.eval_env)
+        self.history = {"episodes": len(self.eval_env.episodes),
+                        "descriptor_success_rate": descriptor["success_rate"],
+                        "oracle_success_rate": oracle_success(self.eval_env),
+                        "learned": []}
+        self.folder.mkdir(parents=True, exist_ok=True)
+
+    def _evaluate(self) -> None:
+        with _env_space(self.model, self.training_env):
+            result = replay_success(self.model, self.eval_env)
+        self.history["learned"].append({"timesteps": int(self.num_timesteps),
+                                        "success_rate": result["success_rate"],
+                                        "grasps": result["grasps"]})
+        self.logger.record("val/success_rate", result["success_rate"])
+        self.logger.record("val/descriptor_success_rate",
+                           self.history["descriptor_success_rate"])
+        if result["success_rate"] > self.best:
+            self.best = result["success_rate"]
+            self.history["best"] = self.history["learned"][-1]
+            _save(self.model, self.training_env, self.folder / "best_model.zip")
+
+    def _on_step(self) -> bool:
+        if self.eval_env is not None and self.n_calls % self.freq == 0:
+            self._evaluate()
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.eval_env is not None and (
+                not self.history["learned"]
+                or self.history["learned"][-1]["timesteps"] != self.num_timesteps):
+            self._evaluate()
 
 
 def eval_log(out: str | Path) -> list[dict[str, float]]:

@@ -1,0 +1,25 @@
+# The learned selector: MaskablePPO with the slot-shared network (policies/slot_network.py),
+# trained on a replayed trial collection (scripts/collect.py on generated objects) instead of
+# the simulator. `data` is the collection folder (or pass --data DIR); val_fraction of its
+# objects are held out (split_seed) to choose hyper-parameters and the best model.
+scenario: table
+policy: slot
+data: null
+val_fraction: 0.2
+split_seed: 0
+timesteps: 200000
+n_envs: 8
+seed: 0
+eval_freq: 10000       # total env steps between validations (every validation episode once)
+checkpoint_freq: 100000
+ppo:
+  learning_rate: 0.0003
+  n_steps: 256         # x 8 envs = 2048 steps per update
+  batch_size: 256
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 0.5
+  hidden: 64

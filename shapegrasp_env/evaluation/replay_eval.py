@@ -1,0 +1,55 @@
+"""Scoring a policy on replayed episodes: every episode of a ``ReplayEnv`` once, exactly.
+
+``replay_success(policy, env)`` plays each of the env's episodes from its first table with the
+policy's deterministic choice and counts the recorded outcomes, so a learned model and the
+scripted policies are compared on the same tables and trials (the validation split of
+training, a held-out test split). ``oracle_success(env)`` is the ceiling: the share of
+episodes where some recorded slot, at some table of the path, held.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from typing import Any
+
+import numpy as np
+
+from shapegrasp_env.envs.replay import ReplayEnv
+
+
+def replay_success(policy: Any, env: ReplayEnv) -> dict[str, Any]:
+    """Success rate and what the policy did on every episode of ``env`` (deterministic).
+
+    ``policy`` has the SB3 ``predict(obs, action_masks=..., deterministic=True)`` signature (a
+    MaskablePPO model or any of ``policies``).
+    """
+    successes = grasps = 0
+    strategies: Counter[str] = Counter()
+    wins: Counter[str] = Counter()
+    moves = 0
+    for episode in env.episodes:
+        obs, _ = env.reset(options={"episode": int(episode)})
+        while True:
+            action, _ = policy.predict(obs, action_masks=env.action_masks(), deterministic=True)
+            obs, reward, terminated, truncated, info = env.step(int(action))
+            if terminated:
+                outcome = info["outcome"]
+                if not outcome["invalid_action"]:
+                    grasps += 1
+                    strategies[outcome["strategy"]] += 1
+                    wins[outcome["strategy"]] += int(outcome["success"])
+                successes += int(reward > 0)
+                break
+            if truncated:
+                break
+            moves += 1
+    n = len(env.episodes)
+    return {"episodes": n, "successes": successes, "success_rate": successes / n,
+            "grasps": grasps, "next_viewpoint_steps": moves,
+            "per_strategy": {s: {"grasps": strategies[s], "successes": wins[s]}
+                             for s in sorted(strategies)}}
+
+
+def oracle_success(env: ReplayEnv) -> float:
+    """Share of the env's episodes in which some recorded slot of some table held."""
+    return float(np.mean([env.could_succeed(int(e)) for e in env.episodes]))

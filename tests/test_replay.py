@@ -1,0 +1,112 @@
+"""The replay env: recorded outcomes and paths, the real env's spaces, determinism, speed."""
+
+from __future__ import annotations
+
+import time
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from synthetic_collection import write_collection
+
+from shapegrasp_env.envs.replay import ReplayEnv, split_by_object
+from shapegrasp_env.evaluation.collection import load_collection
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    return load_collection(write_collection(tmp_path_factory.mktemp("collection")))
+
+
+def test_slots_pay_their_recorded_outcome_and_next_viewpoint_follows_the_path(data) -> None:
+    env = ReplayEnv(data)
+    for position in env.episodes[:10]:
+        start = int(data["episode_table_start"][position])
+        n = int(data["episode_n_tables"][position])
+        # every recorded slot of the first table pays exactly what its trial gave
+        rows = np.flatnonzero(data["table"] == start)
+        for r in rows:
+            obs, _ = env.reset(options={"episode": int(position)})
+            assert np.array_equal(obs["candidates"], data["table_features"][start])
+            _, reward, terminated, truncated, info = env.step(int(data["slot"][r]))
+            assert reward == float(data["success"][r]) and terminated and not truncated
+            assert info["outcome"]["success"] == bool(data["success"][r])
+        # "next viewpoint" walks the recorded tables in order, truncating after the last
+        obs, _ = env.reset(options={"episode": int(position)})
+        for step in range(1, n + 1):
+            obs, reward, terminated, truncated, _ = env.step(env.next_viewpoint_action)
+            assert reward == 0.0 and not terminated
+            if step < n:
+                assert not truncated
+                assert np.array_equal(obs["candidates"], data["table_features"][start + step])
+                assert np.array_equal(env.action_masks(), data["table_mask"][start + step] == 1)
+            else:
+                assert truncated
+        # an empty slot is a failed attempt, as in the real env
+        obs, _ = env.reset(options={"episode": int(position)})
+        empty = int(np.flatnonzero(obs["action_mask"] == 0)[0])
+        _, reward, terminated, _, info = env.step(empty)
+        assert reward == 0.0 and terminated and info["invalid_action"]
+
+
+def test_observation_space_is_the_real_envs_and_passes_the_env_checker(data) -> None:
+    real = gym.make("ShapeGrasp-Table-v0", fast=True)
+    env = ReplayEnv(data)
+    assert env.observation_space == real.observation_space
+    assert env.action_space == real.action_space
+    assert env.candidate_features == real.unwrapped.candidate_features
+    real.close()
+    check_env(env, skip_render_check=True)
+
+
+def test_the_same_seed_replays_the_same_episodes(data) -> None:
+    def run(seed: int) -> list:
+        env = ReplayEnv(data)
+        rng = np.random.default_rng(0)
+        trace = []
+        obs, info = env.reset(seed=seed)
+        for _ in range(200):
+            valid = np.flatnonzero(env.action_masks())
+            action = int(rng.choice(valid))
+            obs, reward, terminated, truncated, info = env.step(action)
+            trace.append((info["replay_episode"], action, reward))
+            if terminated or truncated:
+                obs, info = env.reset()
+        return trace
+
+    assert run(3) == run(3)
+    assert run(3) != run(4)
+
+
+def test_validation_split_holds_out_whole_objects(data) -> None:
+    train, val = split_by_object(data, 0.25, seed=0)
+    objects = data["episode_object"]
+    assert set(objects[train]) and set(objects[val])
+    assert not set(objects[train]) & set(objects[val])
+    assert len(train) + len(val) == len(data["episode_index"])
+    assert len(set(objects[val])) == 2  # 25 % of 8 objects
+    assert np.array_equal(split_by_object(data, 0.25, seed=0)[1], val)
+
+
+def test_replay_runs_thousands_of_steps_per_second(data) -> None:
+    env = ReplayEnv(data)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    n, t0 = 5000, time.perf_counter()
+    for _ in range(n):
+        _, _, terminated, truncated, _ = env.step(int(rng.choice(np.flatnonzero(
+            env.action_masks()))))
+        if terminated or truncated:
+            env.reset()
+    rate = n / (time.perf_counter() - t0)
+    assert rate > 2000, f"{rate:.0f} steps/s"
+
+
+def test_a_collection_of_other_features_is_refused(data) -> None:
+    other = dict(data)
+    other["candidate_features"] = data["candidate_features"][:-1]
+    with pytest.raises(ValueError, match="candidate features differ"):
+        ReplayEnv(other)
+    with pytest.raises(ValueError, match="not one this env replays"):
+        ReplayEnv(data, episodes=[0, 1]).reset(options={"episode": 5})

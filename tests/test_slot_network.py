@@ -1,0 +1,130 @@
+"""The slot-shared network: one scorer for every slot, masks respected, it learns from replay,
+and its model loads with plain sb3-contrib on the env's own observation."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch as th
+import yaml
+
+pytest.importorskip("sb3_contrib")
+
+from synthetic_collection import K, random_table, write_collection  # noqa: E402
+
+from policies.slot_network import SlotSharedHead, TableExtractor  # noqa: E402
+from shapegrasp_env.envs.candidates import CANDIDATE_FEATURES  # noqa: E402
+from shapegrasp_env.envs.replay import ReplayEnv  # noqa: E402
+from shapegrasp_env.evaluation.collection import load_collection  # noqa: E402
+from shapegrasp_env.evaluation.replay_eval import replay_success  # noqa: E402
+from shapegrasp_env.evaluation.train_cli import main as train_main  # noqa: E402
+
+F = len(CANDIDATE_FEATURES)
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _features(tables: list[tuple[np.ndarray, np.ndarray]]) -> th.Tensor:
+    rows = [np.concatenate([t.reshape(-1), m.astype(np.float32)]) for t, m in tables]
+    return th.as_tensor(np.stack(rows))
+
+
+def test_permuting_slots_permutes_their_logits_and_leaves_the_rest() -> None:
+    th.manual_seed(0)
+    head = SlotSharedHead(K, F, hidden=16)
+    rng = np.random.default_rng(0)
+    table, mask, _ = random_table(rng, 5, 1)
+    perm = rng.permutation(K)
+    logits = head.forward_actor(_features([(table, mask)]))[0]
+    permuted_mask = np.concatenate([mask[:K][perm], mask[K:]])
+    permuted = head.forward_actor(_features([(table[perm], permuted_mask)]))[0]
+    th.testing.assert_close(permuted[:K], logits[:K][perm])
+    th.testing.assert_close(permuted[K], logits[K])  # next viewpoint: from the pooled context
+
+
+def test_empty_slots_do_not_change_the_valid_slots_scores() -> None:
+    th.manual_seed(0)
+    head = SlotSharedHead(K, F, hidden=16)
+    table, mask, _ = random_table(np.random.default_rng(1), 4, 1)
+    noisy = table.copy()
+    empty = np.flatnonzero(mask[:K] == 0)
+    noisy[empty] = np.random.default_rng(2).uniform(0, 1, (len(empty), F))
+    a = head.forward_actor(_features([(table, mask)]))[0]
+    b = head.forward_actor(_features([(noisy, mask)]))[0]
+    valid = np.flatnonzero(mask)
+    th.testing.assert_close(a[valid], b[valid])
+    va = head.forward_critic(_features([(table, mask)]))
+    vb = head.forward_critic(_features([(noisy, mask)]))
+    th.testing.assert_close(va, vb)
+
+
+def test_the_extractor_ignores_depth() -> None:
+    from gymnasium import spaces
+
+    space = spaces.Dict({"depth": spaces.Box(0, 4, (24, 32), np.float32),
+                         "candidates": spaces.Box(-1, 1, (K, F), np.float32),
+                         "action_mask": spaces.Box(0, 1, (K + 1,), np.int8)})
+    extractor = TableExtractor(space)
+    obs = {k: th.as_tensor(v[None]) for k, v in space.sample().items()}
+    other = {**obs, "depth": obs["depth"] * 0 + 1}
+    th.testing.assert_close(extractor(obs), extractor(other))
+    assert extractor.features_dim == K * F + K + 1
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory) -> tuple[Path, Path]:
+    """A short replay training run on the synthetic collection (success iff inlier_ratio > 0.5,
+    the descriptor score independent of it)."""
+    root = tmp_path_factory.mktemp("replay")
+    data = write_collection(root / "data", n_episodes=240, n_objects=12, seed=0)
+    config = yaml.safe_load((ROOT / "configs" / "train_replay.yaml").read_text())
+    config.update(data=str(data), timesteps=1536, n_envs=2, eval_freq=512, checkpoint_freq=1536)
+    config["ppo"].update(n_steps=128, batch_size=64)
+    path = root / "config.yaml"
+    path.write_text(yaml.safe_dump(config))
+    out = root / "run"
+    assert train_main(["--config", str(path), "--out", str(out)]) == 0
+    return out, data
+
+
+def test_replay_training_learns_to_pick_the_slot_that_held(trained) -> None:
+    out, data = trained
+    record = json.loads((out / "training.json").read_text())
+    validation = record["validation"]
+    final = validation["learned"][-1]["success_rate"]
+    # the descriptor chooses by a score that carries no information here: near chance
+    assert validation["descriptor_success_rate"] < 0.6
+    assert final > validation["descriptor_success_rate"] + 0.2, validation
+    # held-out tables drawn fresh: the trained model prefers the slot whose outcome is 1
+    from sb3_contrib import MaskablePPO
+
+    model = MaskablePPO.load(str(out / "model.zip"), device="cpu")
+    test = load_collection(write_collection(out.parent / "test", n_episodes=60, n_objects=4,
+                                            seed=99))
+    result = replay_success(model, ReplayEnv(test))
+    assert result["success_rate"] > 0.6, result
+    assert record["steps_per_s"] > 100  # replay: no physics (thousands when the CPU is free)
+
+
+def test_plain_sb3_contrib_loads_the_model_in_a_fresh_process(trained, tmp_path) -> None:
+    out, _ = trained
+    script = (
+        "import gymnasium as gym, numpy as np\n"
+        "from sb3_contrib import MaskablePPO\n"
+        f"model = MaskablePPO.load({str(out / 'model.zip')!r}, device='cpu')\n"
+        "env = gym.make('shapegrasp_env:ShapeGrasp-Table-v0', fast=True, hold_s=1.0,\n"
+        "               objects=('tea_box',))\n"
+        "obs, _ = env.reset(seed=0)\n"
+        "mask = env.unwrapped.action_masks()\n"
+        "action, _ = model.predict(obs, action_masks=mask, deterministic=True)\n"
+        "assert mask[int(action)]\n"
+        "print(type(model.policy).__module__, int(action))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,
+                            text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.startswith("policies.slot_network ")
