@@ -8,7 +8,7 @@ Importing this package is cheap (no MuJoCo model is loaded) and registers the Gy
 - ``shapegrasp_env.envs``: the Gymnasium environments.
 """
 
-from gymnasium.envs.registration import register, registry
+from gymnasium.envs.registration import WrapperSpec, register, registry
 
 __version__ = "0.1.0"
 
@@ -18,8 +18,22 @@ ENV_IDS = {
     "ShapeGrasp-Clutter-v0": "shapegrasp_env.envs.shapegrasp:ClutterEnv",
 }
 
+# Gymnasium's passive env checker breaks for good when the first reset() raises; the ids use
+# the same checker made robust to that (shapegrasp_env/envs/checker.py) in its place.
+_CHECKER = WrapperSpec(
+    name="ShapeGraspEnvChecker",
+    entry_point="shapegrasp_env.envs.checker:ShapeGraspEnvChecker",
+    kwargs={},
+)
+
 for _env_id, _entry_point in ENV_IDS.items():
     if _env_id not in registry:
         # Tripod/table end after one grasp or five viewpoints; clutter after five attempts and
         # five viewpoint changes at most, so a step limit only guards against misuse.
-        register(id=_env_id, entry_point=_entry_point, max_episode_steps=50)
+        register(
+            id=_env_id,
+            entry_point=_entry_point,
+            max_episode_steps=50,
+            disable_env_checker=True,
+            additional_wrappers=(_CHECKER,),
+        )

@@ -35,7 +35,13 @@ def bench_main(argv: Sequence[str] | None = None) -> int:
         module.add_arguments(p)
     args = parser.parse_args(argv)
     module = importlib.import_module(f"shapegrasp_env.benchmarks.{args.benchmark}")
-    result = module.run(args)
+    from shapegrasp_env.config import ConfigError
+
+    try:
+        result = module.run(args)
+    except ConfigError as exc:  # a bad --config preset: one line, no traceback
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     if args.json:
         print(json.dumps(result))
     else:

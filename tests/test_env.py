@@ -20,8 +20,12 @@ QUICK = {"fast": True, "hold_s": 1.0}
 
 
 def make(env_id: str = "ShapeGrasp-Table-v0", **kwargs) -> gym.Env:
+    # On the tripod's small top a box in a random orientation topples off every time (a reset
+    # error naming it, not another object in its place): the tripod scenes stand them upright.
+    placement = {"placement": "upright"} if "Tripod" in env_id else {}
     return gym.make(
-        env_id, **{**QUICK, "objects": ("tennis_ball", "soda_can", "tea_box"), **kwargs}
+        env_id,
+        **{**QUICK, "objects": ("tennis_ball", "soda_can", "tea_box"), **placement, **kwargs},
     )
 
 

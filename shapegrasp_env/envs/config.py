@@ -10,7 +10,15 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from shapegrasp_env.config import ConfigError, from_mapping, replace
+from shapegrasp_env.config import (
+    NON_NEGATIVE,
+    POSITIVE,
+    ConfigError,
+    Range,
+    check_fields,
+    from_mapping,
+    replace,
+)
 from shapegrasp_env.perception.config import PerceptionConfig
 from shapegrasp_env.sim.sensor import SensorConfig
 
@@ -45,23 +53,33 @@ class ScenarioConfig:
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
 
     def __post_init__(self) -> None:
-        if self.slots_per_strategy < 1:
-            raise ConfigError(f"slots_per_strategy must be >= 1, got {self.slots_per_strategy}")
-        if self.n_viewpoints < 1:
-            raise ConfigError(f"n_viewpoints must be >= 1, got {self.n_viewpoints}")
-        if self.observe_s <= 0 or self.sensor_hz <= 0:
-            raise ConfigError("observe_s and sensor_hz must be positive")
+        check_fields(self, _SCENARIO_RANGES)
         if self.frames_per_viewpoint < 1:
-            raise ConfigError(
-                f"observe_s={self.observe_s} at sensor_hz={self.sensor_hz} gives no frame"
+            raise ConfigError.at(
+                "observe_s", f"{self.observe_s} s at sensor_hz={self.sensor_hz} gives no frame"
             )
-        if self.clutter_objects < 1 or self.max_attempts < 1:
-            raise ConfigError("clutter_objects and max_attempts must be >= 1")
 
     @property
     def frames_per_viewpoint(self) -> int:
         """Depth frames taken during one observation."""
         return int(round(self.observe_s * self.sensor_hz))
+
+
+AT_LEAST_ONE = Range(ge=1)
+_SCENARIO_RANGES = {
+    "procedural": NON_NEGATIVE,
+    "procedural_seed": NON_NEGATIVE,
+    "clutter_objects": AT_LEAST_ONE,
+    "max_attempts": AT_LEAST_ONE,
+    "n_viewpoints": AT_LEAST_ONE,
+    "slots_per_strategy": AT_LEAST_ONE,
+    "observe_s": POSITIVE,
+    "sensor_hz": POSITIVE,
+    "hold_s": NON_NEGATIVE,
+    "lift_height": POSITIVE,
+    "render_width": AT_LEAST_ONE,
+    "render_height": AT_LEAST_ONE,
+}
 
 
 # The fast configuration for learning: the same physics, scene and trial (10 s hold included),

@@ -25,7 +25,8 @@ from shapegrasp_env.sim.scene import OBJECT_SITE_XY, TABLE_TOP_Z, TRIPOD_TOP_Z, 
 CLUTTER_RADIUS_M = 0.18  # clutter objects are spread within this half-width of the object site
 CLUTTER_GAP_M = 0.01  # at least this much table between two clutter objects' footprints
 CLUTTER_PLACEMENT_TRIES = 500  # positions tried per object
-CLUTTER_DRAWS = 10  # object sets (or arrangements of named ones) tried per reset
+CLUTTER_DRAWS = 40  # arrangements of the episode's objects tried per placement (a tight set
+# of five boxes fits in ~30 % of them: 40 tries fail once in ~10^6)
 REST_GAP_M = 0.001  # objects are put this far above the surface, then settle
 
 
@@ -66,25 +67,43 @@ class ObjectPool:
             f"object {name!r} is not in this env's object set; choose from {self.names}"
         )
 
-    def place(
+    def choose(
         self, kind: str, rng: np.random.Generator, options: dict[str, Any], config: ScenarioConfig
-    ) -> list[PlacedObject]:
-        """The episode's objects in their initial poses."""
-        mode = options.get("placement", config.placement)
+    ) -> list[ObjectSpec]:
+        """The episode's objects: those named in ``options["object"]``, else drawn from ``rng``."""
         if kind == "clutter":
-            # A draw of objects that does not fit around the site (two plates, say) is drawn
-            # again; objects named in the options are only re-arranged.
-            for attempt in range(CLUTTER_DRAWS):
-                chosen = self._choose_many(rng, options.get("object"), config.clutter_objects)
-                try:
-                    return self._spread(chosen, rng, mode)
-                except ValueError:
-                    if attempt + 1 == CLUTTER_DRAWS:
-                        raise
+            return self._choose_many(rng, options.get("object"), config.clutter_objects)
         name = options.get("object")
         if name is not None and not isinstance(name, str):
             raise ValueError(f"options['object'] must be one object name, got {name!r}")
-        obj = self.by_name(name) if name else self.objects[int(rng.integers(len(self.objects)))]
+        return [self.by_name(name) if name else self.objects[int(rng.integers(len(self.objects)))]]
+
+    def place(
+        self,
+        kind: str,
+        rng: np.random.Generator,
+        options: dict[str, Any],
+        config: ScenarioConfig,
+        objects: Sequence[ObjectSpec] | None = None,
+    ) -> list[PlacedObject]:
+        """Initial poses of ``objects`` (default: ``choose`` them first).
+
+        Only the poses are drawn here, so a caller that places again (a pose that did not come
+        to rest) keeps the episode's objects; an arrangement that cannot be found is a
+        ValueError naming the object, never another object in its place.
+        """
+        chosen = self.choose(kind, rng, options, config) if objects is None else list(objects)
+        mode = options.get("placement", config.placement)
+        if kind == "clutter":
+            # Another arrangement of the same objects when one does not fit around the site.
+            for attempt in range(CLUTTER_DRAWS):
+                try:
+                    return self._spread(chosen, rng, mode)
+                except ValueError as exc:
+                    if attempt + 1 == CLUTTER_DRAWS:
+                        raise ValueError(f"{exc}, in {CLUTTER_DRAWS} arrangements of "
+                                         f"{[o.name for o in chosen]}") from None
+        obj = chosen[0]
         surface = TRIPOD_TOP_Z if kind == "tripod" else TABLE_TOP_Z
         pos, quat = placement.sample_pose(obj, rng, surface, OBJECT_SITE_XY, mode=mode)
         if "quat" in options:

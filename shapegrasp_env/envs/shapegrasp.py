@@ -41,7 +41,12 @@ from shapegrasp_env.sim import scene as scene_mod
 from shapegrasp_env.sim import trial as trial_mod
 from shapegrasp_env.sim.hand import HandController
 from shapegrasp_env.sim.sensor import DepthFrame, DepthSensor
-from shapegrasp_env.sim.viewpoints import UnreachableViewpoint, observe_from, paper_viewpoints
+from shapegrasp_env.sim.viewpoints import (
+    PAPER_VIEWPOINTS,
+    UnreachableViewpoint,
+    observe_from,
+    paper_viewpoints,
+)
 
 MAX_PLACEMENT_TRIES = 20
 
@@ -109,6 +114,8 @@ class ShapeGraspEnv(gym.Env):
         self._timings: dict[str, float] = {}
         self._unreachable_viewpoint = False
         self._skipped_viewpoints: list[int] = []
+        self._ready = False  # a reset() has returned an observation (and none failed since)
+        self._episode_end: str | None = None  # why the episode is over, once it is
 
     # ----------------------------------------------------------------------------- episode
     def reset(
@@ -120,6 +127,9 @@ class ShapeGraspEnv(gym.Env):
         ``placement`` ("upright", "lying", "random"), ``quat`` (w, x, y, z object orientation,
         overrides placement; single-object scenes only), ``viewpoint`` (starting index).
         """
+        # Until this reset has returned, step() refuses (a reset that raises leaves no episode).
+        self._ready = False
+        self._episode_end = None
         super().reset(seed=seed)
         options = dict(options or {})
         unknown = set(options) - {"object", "placement", "quat", "viewpoint"}
@@ -128,6 +138,7 @@ class ShapeGraspEnv(gym.Env):
                 f"unknown reset option(s) {sorted(unknown)}; valid: object, "
                 "placement, quat, viewpoint"
             )
+        start = self._start_viewpoint(options.get("viewpoint", 0))
         t0 = time.perf_counter()
         self._close_scene()
         self._scene = self._settled_scene(options)
@@ -138,26 +149,39 @@ class ShapeGraspEnv(gym.Env):
         self._remaining = list(scene.object_bodies)
         target = np.mean([scene.object_pos(b) for b in self._remaining], axis=0)
         self._viewpoints = paper_viewpoints(target)[: self.config.n_viewpoints]
-        start = int(options.get("viewpoint", 0))
-        if not 0 <= start < len(self._viewpoints):
-            raise ValueError(f"viewpoint must be in [0, {len(self._viewpoints) - 1}], got {start}")
         self._viewpoint = start
         self._skipped_viewpoints = []
         self._attempts = 0
         self._sim_time = 0.0
         self._timings = {"reset_ms": (time.perf_counter() - t0) * 1e3}
         obs = self._observe()
+        self._ready = True
         return obs, self._info()
+
+    def _start_viewpoint(self, value: Any) -> int:
+        """The ``viewpoint`` reset option as an index, ValueError unless it is a valid one."""
+        count = min(self.config.n_viewpoints, len(PAPER_VIEWPOINTS))
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+            raise ValueError(
+                f"options['viewpoint'] must be an integer in [0, {count - 1}], got {value!r}"
+            )
+        if not 0 <= value < count:
+            raise ValueError(f"viewpoint must be in [0, {count - 1}], got {value}")
+        return int(value)
 
     def _settled_scene(self, options: dict[str, Any]) -> scene_mod.Scene:
         """Build the scene and let the objects come to rest, the arm servoing at home.
 
         A sampled pose that does not come to rest (a ball rolling off, say) is drawn again, up
-        to ``MAX_PLACEMENT_TRIES`` times; a pose given in ``options`` is not redrawn.
+        to ``MAX_PLACEMENT_TRIES`` times, for the same objects (never others in their place); a
+        pose given in ``options`` is not redrawn. ``SettleError`` naming the objects and what the
+        last placement did when none came to rest.
         """
+        kind, rng = self.scene_kind, self.np_random
+        objects = self.pool.choose(kind, rng, options, self.config)
         tries = 1 if "quat" in options else MAX_PLACEMENT_TRIES
         for attempt in range(tries):
-            self._placed = self.pool.place(self.scene_kind, self.np_random, options, self.config)
+            self._placed = self.pool.place(kind, rng, options, self.config, objects=objects)
             scene = scene_mod.build_scene(self.scene_kind, self._placed, self._scene_config())
             controller = arm.ArmController(scene)
             controller.hold_joints(scene.arm_q)
@@ -170,15 +194,39 @@ class ShapeGraspEnv(gym.Env):
                 placement.settle(scene.model, scene.data, scene.object_bodies, step=servo_step)
                 _check_on_support(scene)
                 return scene
-            except placement.SettleError:
+            except placement.SettleError as exc:
                 if attempt + 1 == tries:
-                    raise
+                    names = ", ".join(repr(o.name) for o in objects)
+                    support = "tripod" if kind == "tripod" else "table"
+                    placements = "placement" if tries == 1 else "placements"
+                    raise placement.SettleError(
+                        f"{names} did not come to rest on the {support} in {tries} "
+                        f"{placements}; the last: {exc}"
+                    ) from None
         raise AssertionError("unreachable")
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
-        if self._scene is None:
-            raise RuntimeError("call reset() before step()")
+        """One decision: a grasp trial of a slot, or the next viewpoint (see the class docs).
+
+        RuntimeError before a successful ``reset()`` and once the episode has ended
+        (terminated, truncated, or a step that raised); ValueError for an invalid action.
+        """
+        if not self._ready:
+            raise RuntimeError("call reset() before step(): no episode has been started, or "
+                               "the last reset() failed")
+        if self._episode_end is not None:
+            raise RuntimeError(f"episode has ended ({self._episode_end}); call reset()")
         action = self._check_action(action)
+        try:
+            result = self._step(action)
+        except BaseException as exc:
+            self._episode_end = f"the last step raised {type(exc).__name__}"
+            raise
+        if result[2] or result[3]:
+            self._episode_end = "terminated" if result[2] else "truncated"
+        return result
+
+    def _step(self, action: int) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         self._timings = {}
         if action == self.next_viewpoint_action:
             return self._next_viewpoint()
@@ -227,13 +275,19 @@ class ShapeGraspEnv(gym.Env):
 
     # ------------------------------------------------------------------------------ pieces
     def _check_action(self, action: Any) -> int:
+        """The action as a slot index: an integer (or a one-element integer-valued array) in
+        the action space; ValueError for anything else (bools, NaN, inf, 2.5, strings)."""
+        expected = f"action must be an integer in [0, {self.n_slots}], got {action!r}"
         try:
-            value = int(np.asarray(action).item())
+            item = np.asarray(action).item()
         except (TypeError, ValueError) as exc:
-            raise ValueError(
-                f"action must be an integer in [0, {self.n_slots}], got {action!r}"
-            ) from exc
-        if not self.action_space.contains(value) or value != np.asarray(action).item():
+            raise ValueError(expected) from exc
+        if isinstance(item, bool) or not isinstance(item, (int, float)):
+            raise ValueError(expected)
+        if not np.isfinite(item) or item != int(item):
+            raise ValueError(expected)
+        value = int(item)
+        if not self.action_space.contains(value):
             raise ValueError(f"action {action!r} is outside Discrete({self.n_slots + 1})")
         return value
 
@@ -377,6 +431,12 @@ class ShapeGraspEnv(gym.Env):
             "sim_time": self._sim_time,
             "timings_ms": StageTimings(self._timings),
         }
+        if self._frame is not None:
+            # The camera of obs["depth"]: perception.depth_to_world_points makes it a cloud.
+            info["camera"] = {
+                "intrinsics": self._frame.intrinsics.as_dict(),
+                "world_T_camera": np.asarray(self._frame.world_T_camera, dtype=float).tolist(),
+            }
         if outcome is not None:
             info["outcome"] = outcome
             info["invalid_action"] = outcome["invalid_action"]
@@ -463,16 +523,38 @@ class ShapeGraspEnv(gym.Env):
         super().close()
 
 
+SUNK_M = 0.02
+"""An object origin at rest less than this below the support surface sank into it (a body
+thinner than the contacts' penetration); farther below, it fell off."""
+
+
 def _check_on_support(scene: scene_mod.Scene) -> None:
-    """Raise ``SettleError`` if an object came to rest off its table or tripod (rolled off)."""
+    """Raise ``SettleError`` unless every object rests on its table or tripod top.
+
+    An object whose origin is below the support surface, or off the table top, did not: the
+    message says whether it rolled off the table, fell off the support or sank into it.
+    """
     surface = scene_mod.TRIPOD_TOP_Z if scene.kind == "tripod" else scene_mod.TABLE_TOP_Z
+    support = "tripod top" if scene.kind == "tripod" else "table top"
     (x_lo, x_hi), (y_lo, y_hi) = scene_mod.TABLE_EXTENT_XY
     for body in scene.object_bodies:
         x, y, z = scene.object_pos(body)
-        on_table = x_lo <= x <= x_hi and y_lo <= y <= y_hi
-        if z < surface or (scene.kind != "tripod" and not on_table):
+        at = f"({x:.3f}, {y:.3f}, {z:.3f}) m"
+        if scene.kind != "tripod" and not (x_lo <= x <= x_hi and y_lo <= y <= y_hi):
             raise placement.SettleError(
-                f"{body} came to rest off the {scene.kind} at ({x:.2f}, {y:.2f}, {z:.2f}) m"
+                f"{body} rolled off the table: it came to rest at {at}, outside the table top "
+                f"(x {x_lo}..{x_hi}, y {y_lo}..{y_hi} m)"
+            )
+        if z < surface - SUNK_M:
+            raise placement.SettleError(
+                f"{body} fell off the {support}: it came to rest at {at}, "
+                f"{surface - z:.3f} m below the {support} (z = {surface} m)"
+            )
+        if z < surface:
+            raise placement.SettleError(
+                f"{body} sank into the {support}: its origin came to rest at {at}, "
+                f"{(surface - z) * 1e3:.2f} mm below the surface (z = {surface} m); it is "
+                "thinner than the contact penetration, so it lies in the surface, not on it"
             )
 
 

@@ -4,7 +4,7 @@ This package never imports ``shapegrasp_env.sim`` or ``shapegrasp_env.envs``.
 See ``docs/perception.md``.
 """
 
-from shapegrasp_env.perception.camera import CameraIntrinsics
+from shapegrasp_env.perception.camera import CameraIntrinsics, as_pose, depth_to_world_points
 from shapegrasp_env.perception.centroid import centroid_pregrasp
 from shapegrasp_env.perception.config import PerceptionConfig, ThresholdSet
 from shapegrasp_env.perception.inputs import check_inputs
@@ -38,6 +38,8 @@ __all__ = [
     "SpherePrimitive",
     "ThresholdSet",
     "Track",
+    "as_pose",
     "centroid_pregrasp",
     "check_inputs",
+    "depth_to_world_points",
 ]

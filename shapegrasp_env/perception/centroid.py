@@ -98,7 +98,7 @@ def centroid_pregrasp(depth: np.ndarray, intrinsics: CameraIntrinsics, world_T_c
     estimated from the frame when None. The input is checked like ``detect``'s.
     """
     config = config or PerceptionConfig()
-    check_inputs(depth, intrinsics, world_T_camera)
+    world_T_camera = check_inputs(depth, intrinsics, world_T_camera)
     rng = rng if rng is not None else np.random.default_rng(config.ransac.seed)
     points, valid = point_image(depth, intrinsics, config.min_depth, config.max_depth)
     if table_plane is not None:

@@ -5,6 +5,9 @@ otherwise derived from the Barrett BH8-262 (``reference/hardware.md``) or from t
 of a Kinect-class camera, as each field's comment says. Pixel sizes are given for a 320x240
 image and scaled with the image width (``reference_width``), so the same physical
 neighbourhood is used at 640x480.
+
+Every numeric field is checked when a config is built (``shapegrasp_env.config.check_fields``):
+finite, and positive unless its class's ranges allow zero, negative values or bound it above.
 """
 
 from __future__ import annotations
@@ -12,7 +15,18 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from shapegrasp_env.config import ConfigError
+from shapegrasp_env.config import (
+    FRACTION,
+    NON_NEGATIVE,
+    POSITIVE,
+    ConfigError,
+    Range,
+    check_fields,
+)
+
+AT_LEAST_ONE = Range(ge=1)
+ANGLE_DEG = Range(gt=0.0, le=180.0)
+"""An angle threshold in (0, 180] degrees."""
 
 
 @dataclass(frozen=True)
@@ -23,6 +37,9 @@ class NormalsConfig:
     window_px: int = 7
     min_valid_fraction: float = 0.5  # a pixel needs this share of valid neighbours in its window
     reference_width: int = 320  # window_px is for this image width; scaled linearly otherwise
+
+    def __post_init__(self) -> None:
+        check_fields(self, {"min_valid_fraction": Range(gt=0.0, le=1.0)}, default=POSITIVE)
 
 
 @dataclass(frozen=True)
@@ -35,6 +52,9 @@ class ThresholdSet:
     t_depth: float
     t_angle_deg: float  # angle between o_normal and p_normal below this
     t_curvature: float  # surface variation (lambda_min / trace) of o below this
+
+    def __post_init__(self) -> None:
+        check_fields(self, {"t_angle_deg": Range(gt=0.0, lt=90.0)}, default=POSITIVE)
 
 
 @dataclass(frozen=True)
@@ -55,6 +75,12 @@ class SegmentationConfig:
     # on a smooth surface < 0.06 at 1 m): planar faces are grown back over such rims
     edge_curvature: float = 0.1
     max_extent: float = 0.6  # m; larger segments (table tops, walls) fit no descriptor
+
+    def __post_init__(self) -> None:
+        check_fields(self, {
+            "duplicate_iou": FRACTION,
+            "max_points": Range(ge=10),
+        }, default=POSITIVE)
 
 
 @dataclass(frozen=True)
@@ -88,6 +114,16 @@ class RansacConfig:
     flat_inlier_ratio: float = 0.95
     flat_rms_fraction: float = 0.35
 
+    def __post_init__(self) -> None:
+        check_fields(self, {
+            "seed": NON_NEGATIVE,
+            "inlier_angle_deg": ANGLE_DEG,
+            "min_inlier_ratio": FRACTION,
+            "evidence_ratio_none": FRACTION,
+            "evidence_ratio_full": FRACTION,
+            "flat_inlier_ratio": FRACTION,
+        }, default=POSITIVE)
+
 
 @dataclass(frozen=True)
 class SphereConfig:
@@ -99,6 +135,9 @@ class SphereConfig:
     # max: fingers (0.07 + 0.05 m) from bases ~0.04 m off the palm centre reach past the
     # equator of a ball of r ~ 0.10 m
     max_radius: float = 0.10
+
+    def __post_init__(self) -> None:
+        check_fields(self, {}, default=POSITIVE)
 
 
 @dataclass(frozen=True)
@@ -118,6 +157,9 @@ class CylinderConfig:
     # ring that fits cylinders of any axis near the ray (and no side approach exists)
     min_view_angle_deg: float = 20.0
 
+    def __post_init__(self) -> None:
+        check_fields(self, {"min_view_angle_deg": Range(ge=0.0, lt=90.0)}, default=POSITIVE)
+
 
 @dataclass(frozen=True)
 class BoxConfig:
@@ -132,6 +174,9 @@ class BoxConfig:
     max_length: float = 0.35
     rectangularity_exponent: float = 2.0  # sharpens hull/rectangle ratio against disks
 
+    def __post_init__(self) -> None:
+        check_fields(self, {"rectangularity_exponent": NON_NEGATIVE}, default=POSITIVE)
+
 
 @dataclass(frozen=True)
 class DiskConfig:
@@ -143,6 +188,9 @@ class DiskConfig:
     # centre and close onto the rim from outside: a plate of r ~ 0.12 m still fits
     max_radius: float = 0.12
     circularity_exponent: float = 2.0  # sharpens hull/circle ratio against boxes
+
+    def __post_init__(self) -> None:
+        check_fields(self, {"circularity_exponent": NON_NEGATIVE}, default=POSITIVE)
 
 
 @dataclass(frozen=True)
@@ -163,6 +211,14 @@ class PregraspConfig:
     disk_standoff: float = 0.07
     min_score: float = 0.05  # pre-grasps scoring less are dropped
     max_pregrasps: int = 40  # keep at most this many per frame (best first)
+
+    def __post_init__(self) -> None:
+        check_fields(self, {
+            "standoff": NON_NEGATIVE,
+            "disk_standoff": NON_NEGATIVE,
+            "spherical_offset_x": Range(ge=-0.05, le=0.05),
+            "min_score": FRACTION,
+        }, default=POSITIVE)
 
 
 @dataclass(frozen=True)
@@ -190,6 +246,19 @@ class RefineConfig:
     max_refined: int = 4  # refine only the best sphere/cylinder candidates of a frame
     crop_stride: int = 3  # pixel stride of the point cloud used for the volume tests
 
+    def __post_init__(self) -> None:
+        check_fields(self, {
+            "weight": NON_NEGATIVE,
+            "angle_cost": NON_NEGATIVE,
+            "shift_cost": NON_NEGATIVE,
+            "max_angle_deg": ANGLE_DEG,
+            "volume_z_behind": NON_NEGATIVE,
+            "volume_z_extra": NON_NEGATIVE,
+            "grid_steps": Range(ge=2),
+            "local_evaluations": NON_NEGATIVE,
+            "max_refined": NON_NEGATIVE,
+        }, default=POSITIVE)
+
 
 @dataclass(frozen=True)
 class AccessibilityConfig:
@@ -206,6 +275,12 @@ class AccessibilityConfig:
     collision_scale: float = 30.0  # score *= exp(-colliding / collision_scale)
     max_collisions: int = 150  # reject above this many colliding pixels
 
+    def __post_init__(self) -> None:
+        check_fields(self, {
+            "front_margin": NON_NEGATIVE,
+            "max_collisions": NON_NEGATIVE,
+        }, default=POSITIVE)
+
 
 @dataclass(frozen=True)
 class TrackingConfig:
@@ -216,6 +291,12 @@ class TrackingConfig:
     max_position_distance: float = 0.03  # m between palm positions of one track
     max_angle_deg: float = 20.0  # between approach directions (and closing axes)
     max_age_s: float = 1.5  # forget tracks not seen for this long
+
+    def __post_init__(self) -> None:
+        check_fields(self, {
+            "min_rate_hz": NON_NEGATIVE,
+            "max_angle_deg": ANGLE_DEG,
+        }, default=POSITIVE)
 
 
 @dataclass(frozen=True)
@@ -234,6 +315,13 @@ class CentroidConfig:
     min_cluster_px: int = 60
     depth_jump: float = 0.03  # m; neighbouring pixels farther apart are different clusters
     sample_points: int = 800  # points for the support-plane RANSAC
+
+    def __post_init__(self) -> None:
+        check_fields(self, {
+            "min_support_fraction": FRACTION,
+            "coplanar_angle_deg": Range(ge=0.0, lt=90.0),
+            "sample_points": Range(ge=3),
+        }, default=POSITIVE)
 
 
 @dataclass(frozen=True)
@@ -256,6 +344,7 @@ class PerceptionConfig:
     min_depth: float = 0.2  # m
 
     def __post_init__(self) -> None:
+        check_fields(self, default=POSITIVE)
         _check(self)
 
     @property
@@ -268,7 +357,7 @@ def _check(c: PerceptionConfig) -> None:
     """Reject values that would make the pipeline meaningless, naming the key."""
     def need(ok: bool, key: str, what: str) -> None:
         if not ok:
-            raise ConfigError(f"perception.{key}: {what}")
+            raise ConfigError.at(key, what)
 
     need(c.normals.window_px >= 3 and c.normals.window_px % 2 == 1, "normals.window_px",
          "must be an odd integer >= 3")

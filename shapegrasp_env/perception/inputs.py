@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from shapegrasp_env.perception.camera import CameraIntrinsics
+from shapegrasp_env.perception.camera import CameraIntrinsics, as_pose
 
 
-def check_inputs(depth, intrinsics: CameraIntrinsics, world_T_camera) -> None:
-    """ValueError naming what was expected for a malformed frame or pose."""
+def check_inputs(depth, intrinsics: CameraIntrinsics, world_T_camera) -> np.ndarray:
+    """``world_T_camera`` as a float64 4x4; ValueError naming what was expected for a malformed
+    frame, camera or pose (``CameraIntrinsics`` validates itself when built; see ``as_pose``)."""
     if not isinstance(intrinsics, CameraIntrinsics):
         raise ValueError(f"intrinsics must be a CameraIntrinsics, got {type(intrinsics).__name__}")
     if not isinstance(depth, np.ndarray):
@@ -19,9 +20,4 @@ def check_inputs(depth, intrinsics: CameraIntrinsics, world_T_camera) -> None:
                          f"got {depth.shape}")
     if depth.dtype not in (np.float32, np.float64):
         raise ValueError(f"depth must be float32 (or float64) metres of z-depth, got {depth.dtype}")
-    T = np.asarray(world_T_camera)
-    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-        raise ValueError(f"world_T_camera must be a finite 4x4 matrix, got shape {T.shape}")
-    R = T[:3, :3]
-    if not np.allclose(R.T @ R, np.eye(3), atol=1e-4) or np.linalg.det(R) < 0:
-        raise ValueError("world_T_camera[:3, :3] must be a rotation matrix")
+    return as_pose(world_T_camera)

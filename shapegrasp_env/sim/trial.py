@@ -20,7 +20,6 @@ control period and is told the phases ``transit``, ``approach``, ``close``, ``li
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -28,6 +27,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from shapegrasp_env.config import FINITE, NON_NEGATIVE, POSITIVE, Range, check_fields
 from shapegrasp_env.sim import arm as arm_mod
 from shapegrasp_env.sim.arm import ArmConfig, ArmController, min_jerk, run_control, solve_ik
 from shapegrasp_env.sim.hand import FINGERS, HandController, finger_joint_positions
@@ -80,16 +80,19 @@ class TrialConfig:
     arm: ArmConfig = field(default_factory=ArmConfig)
 
     def __post_init__(self) -> None:
-        for name in ("approach_offset", "lift_height", "approach_s", "lift_s", "collision_pos_tol",
-                     "collision_rot_tol", "lost_contact_s", "check_hz"):
-            value = getattr(self, name)
-            if not (value > 0 and math.isfinite(value)):
-                raise ValueError(f"TrialConfig.{name} must be positive, got {value}")
-        if self.hold_s < 0 or self.settle_s < 0:
-            raise ValueError("TrialConfig.hold_s and settle_s must be >= 0")
-        for name in ("compliant_fraction", "compliant_scale", "lift_success_fraction"):
-            if not (0.0 < getattr(self, name) <= 1.0):
-                raise ValueError(f"TrialConfig.{name} must be in (0, 1], got {getattr(self, name)}")
+        check_fields(self, _TRIAL_RANGES)
+
+
+_SHARE = Range(gt=0.0, le=1.0)
+_TRIAL_RANGES = {
+    "approach_offset": POSITIVE, "lift_height": POSITIVE, "hold_s": NON_NEGATIVE,
+    "approach_s": POSITIVE, "compliant_fraction": _SHARE, "compliant_scale": _SHARE,
+    "settle_s": NON_NEGATIVE, "via_offsets": FINITE, "via_s": POSITIVE,
+    "transit_speed": POSITIVE, "grasp_settle_s": NON_NEGATIVE, "lift_s": POSITIVE,
+    "collision_pos_tol": POSITIVE, "collision_rot_tol": POSITIVE,
+    "lift_success_fraction": _SHARE, "lost_contact_s": POSITIVE, "check_hz": POSITIVE,
+}
+"""Allowed values of the numeric ``TrialConfig`` fields (``shapegrasp_env.config.check_fields``)."""
 
 
 @dataclass(frozen=True)
