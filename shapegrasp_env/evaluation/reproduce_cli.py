@@ -72,6 +72,8 @@ def results_tables(done: dict[str, Any]) -> str:
     from shapegrasp_env.evaluation.report import pct
 
     def rate_ci(t: dict[str, Any]) -> str:
+        if t["success_given_predicted"] is None:
+            return "n/a (none predicted)"
         low, high = t["ci95_given_predicted"]
         return f"{pct(t['success_given_predicted'])} [{100 * low:.1f}, {100 * high:.1f}]"
 
@@ -99,7 +101,8 @@ def results_tables(done: dict[str, Any]) -> str:
         c, r = done["C"], done["C"]["results"]
         per = ", ".join(f"{s} {v['successes']}/{v['attempts']}"
                         for s, v in r["per_strategy"].items() if v["attempts"])
-        blocks.append(f"C, clutter ({c['scenes']} scenes): {c['objects_cleared']} of "
+        scenes = f"{c['scenes']} scene{'s' * (c['scenes'] != 1)}"
+        blocks.append(f"C, clutter ({scenes}): {c['objects_cleared']} of "
                       f"{c['objects_total']} objects cleared, {r['successes']} scenes cleared "
                       f"completely, {pct(r['grasp_success_rate'])} success per attempt "
                       f"({per or 'no attempts'}).")
