@@ -289,3 +289,83 @@ def test_private_ray_model_matches_casting_in_the_scene_model() -> None:
     assert np.isin(mine.geom_id, meshes).sum() > 2000  # the meshes are in view
     np.testing.assert_array_equal(mine.geom_id, np.where(ref > 0, gid.reshape(240, 320), -1))
     np.testing.assert_allclose(mine.depth, ref, atol=2e-6)
+
+
+def _sphere_mesh(n_vertices: int, radii=(0.04, 0.04, 0.06)) -> tuple[np.ndarray, np.ndarray]:
+    """A convex ellipsoid mesh: a Fibonacci lattice of vertices and its hull's triangles."""
+    from scipy.spatial import ConvexHull
+
+    i = np.arange(n_vertices) + 0.5
+    phi, theta = np.arccos(1 - 2 * i / n_vertices), np.pi * (1 + 5**0.5) * i
+    v = np.c_[np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi), np.cos(phi)] * radii
+    return v, ConvexHull(v).simplices
+
+
+def _brute_force_inradius(v: np.ndarray, f: np.ndarray) -> float:
+    """The definition: convex iff no vertex is in front of any face plane (vertices x faces)."""
+    n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    norm = np.linalg.norm(n, axis=1)
+    f, n = f[norm > 1e-12], n[norm > 1e-12] / norm[norm > 1e-12, None]
+    c = v.mean(axis=0)
+    depth = np.einsum("ij,ij->i", n, v[f[:, 0]] - c)
+    n, depth = n * np.sign(depth)[:, None], np.abs(depth)
+    if ((v - c) @ n.T - depth).max() > 1e-6 * np.ptp(v, axis=0).max():
+        return 0.0
+    return float(depth.min())
+
+
+def test_mesh_convexity_check_agrees_with_its_definition() -> None:
+    """The hull-graph climb gives the brute-force answer: convex hulls, bumpy (non-convex)
+    spheres, a box with coplanar grid points on its faces, a dented box."""
+    from scipy.spatial import ConvexHull
+
+    from shapegrasp_env.sim.raycast import HullGraph, mesh_shape
+
+    rng = np.random.default_rng(0)
+    meshes = []
+    for k in range(12):
+        pts = rng.normal(size=(int(rng.integers(8, 300)), 3)) * rng.random(3)
+        meshes.append((pts, ConvexHull(pts).simplices))
+        v, f = _sphere_mesh(200)
+        meshes.append((v * (1 + 0.05 * rng.random((200, 1)) * (k % 2)), f))
+    g = np.linspace(-1, 1, 6)
+    box = np.array(
+        [p for p in np.stack(np.meshgrid(g, g, g), -1).reshape(-1, 3) if abs(p).max() == 1]
+    )
+    faces = ConvexHull(box).simplices
+    dented = box.copy()
+    dented[np.flatnonzero((np.abs(box[:, :2]).max(1) < 0.5) & (box[:, 2] == 1))[0], 2] = 0.9
+    meshes += [(box * 0.03, faces), (dented * 0.03, faces)]
+    kinds = set()
+    for v, f in meshes:
+        want = _brute_force_inradius(v, f)
+        got = mesh_shape(v, f, HullGraph.from_points(v)).inradius
+        assert got == pytest.approx(want, abs=1e-12)
+        kinds.add(want > 0)
+    assert kinds == {True, False}  # both convex and non-convex meshes were checked
+
+
+def test_sensor_setup_is_linear_in_the_mesh_size() -> None:
+    """A 20k-triangle mesh object (issue 14): the sensor sets up in a fraction of a second and
+    allocates < 60 MB (checking convexity with a vertices x faces table took 12 s and 3 GB),
+    and still sees the mesh where it is."""
+    import time
+    import tracemalloc
+
+    v, f = _sphere_mesh(10_002)
+    assert len(f) >= 20_000
+    model, data = make_scene([(obj("big", GeomSpec("mesh", vertices=v, faces=f)), (0, 0, 0.06),
+                               (1, 0, 0, 0))])  # fmt: skip
+    tracemalloc.start()
+    t0 = time.process_time()
+    sensor = DepthSensor(model, SensorConfig(noise=False), camera=None)
+    cpu_s = time.process_time() - t0
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 60e6, f"{peak / 1e6:.0f} MB"
+    assert cpu_s < 1.5  # ~0.1-0.3 s on the development machine
+    ideal = sensor.render_ideal(data, down_pose(1.0))
+    assert ideal.depth[120, 160] == pytest.approx(1.0 - 0.12, abs=1e-3)  # the mesh's top
+    gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "obj0/g0")
+    radius_px = sensor.intrinsics.fx * 0.04 / (1.0 - 0.12)  # its widest circle, seen from above
+    assert (ideal.geom_id == gid).sum() == pytest.approx(np.pi * radius_px**2, rel=0.15)

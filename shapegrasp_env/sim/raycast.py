@@ -40,6 +40,7 @@ _SILHOUETTE_DIRS = np.stack(
 )
 _SILHOUETTE_MARGIN_PX = 1.5
 _CHUNK = 1 << 22  # elements of a face x vertex block in the exact convexity check
+_CLIMB_STEPS = 64  # hull-graph steps per face before the exact check (convex meshes: 1)
 
 
 @dataclass(frozen=True)
@@ -51,77 +52,112 @@ class MeshShape:
     hull_vertices: np.ndarray
 
 
-def mesh_shape(vertices: np.ndarray, faces: np.ndarray) -> MeshShape:
-    """Convexity, inradius and hull vertices of a triangle mesh, in O((V + F) log V).
+@dataclass(frozen=True)
+class HullGraph:
+    """A mesh's convex hull as a graph: hull vertex ids (into the mesh's vertices) and, per
+    hull vertex, its neighbours (local ids) ``neighbours[start[i] : start[i] + count[i]]``."""
+
+    vertex_ids: np.ndarray
+    start: np.ndarray
+    count: np.ndarray
+    neighbours: np.ndarray
+
+    @classmethod
+    def from_mujoco(cls, model: mujoco.MjModel, mesh_id: int) -> HullGraph | None:
+        """The hull MuJoCo compiled for collisions (``mesh_graph``), None if it has none."""
+        adr = int(model.mesh_graphadr[mesh_id])
+        if adr < 0:
+            return None
+        g = model.mesh_graph
+        nv, nf = int(g[adr]), int(g[adr + 1])
+        edge_adr = g[adr + 2 : adr + 2 + nv].astype(np.intp)
+        ids = g[adr + 2 + nv : adr + 2 + 2 * nv].astype(np.intp)
+        edges = g[adr + 2 + 2 * nv : adr + 2 + 3 * nv + 3 * nf]  # each list ends with -1
+        ends = np.flatnonzero(edges == -1)
+        count = ends[np.searchsorted(ends, edge_adr)] - edge_adr
+        return cls(ids, edge_adr, count, edges.astype(np.intp))
+
+    @classmethod
+    def from_points(cls, vertices: np.ndarray) -> HullGraph | None:
+        """The hull by Qhull; None if the points are flat or degenerate."""
+        try:
+            hull = ConvexHull(vertices)
+        except (QhullError, ValueError):
+            return None
+        local = np.full(len(vertices), -1)
+        local[hull.vertices] = np.arange(len(hull.vertices))
+        tri = local[hull.simplices]
+        pairs = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+        pairs = np.unique(np.concatenate([pairs, pairs[:, ::-1]]), axis=0)  # sorted by vertex
+        count = np.bincount(pairs[:, 0], minlength=len(hull.vertices))
+        start = np.concatenate([[0], np.cumsum(count)[:-1]])
+        return cls(hull.vertices.astype(np.intp), start, count, pairs[:, 1])
+
+
+def mesh_shape(vertices: np.ndarray, faces: np.ndarray, hull: HullGraph | None) -> MeshShape:
+    """Convexity, inradius and hull vertices of a triangle mesh, linear in its size.
 
     Convex means every vertex on or behind every face plane (within 1e-6 of the extent); the
-    inradius is then the distance from the vertex centroid to the nearest face plane. A face
-    plane is checked against the convex hull: in a convex mesh it is the plane of a hull facet
-    at one of its vertices (a hull vertex) or the facet Qhull assigned a coplanar vertex to;
-    faces not matched so (slivers, non-convex meshes) get the exact test against every hull
-    vertex, in bounded blocks, stopping at the first vertex in front.
+    inradius is then the distance from the vertex centroid to the nearest face plane. The
+    farthest vertex along a face's normal is a hull vertex, found by climbing the hull's graph
+    from one of the face's vertices (a linear function's local maximum on a convex polytope's
+    graph is its maximum): in a convex mesh that vertex is already the highest, one step per
+    face. Faces still climbing after ``_CLIMB_STEPS`` steps get the exact test against every
+    hull vertex, in bounded blocks. ``hull``: the graph (None: flat or degenerate mesh).
     """
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.intp)
-    everything = np.arange(len(v))
-    try:
-        hull = ConvexHull(v)
-    except (QhullError, ValueError):  # flat or degenerate: no inner ball, all vertices count
-        return MeshShape(0.0, everything)
-    shape0 = MeshShape(0.0, np.sort(hull.vertices))
+    if hull is None:  # flat or degenerate: no inner ball, all vertices count
+        return MeshShape(0.0, np.arange(len(v)))
+    not_convex = MeshShape(0.0, np.sort(hull.vertex_ids))
     n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
     norm = np.sqrt(np.einsum("ij,ij->i", n, n))
     keep = norm > 1e-12
     if not keep.any():
-        return shape0
+        return not_convex
     f, n = f[keep], n[keep] / norm[keep, None]
     c = v.mean(axis=0)
     depth = np.einsum("ij,ij->i", n, v[f[:, 0]] - c)  # centroid-to-plane, signed
     n *= np.where(depth < 0, -1.0, 1.0)[:, None]  # orient every face outward
     depth = np.abs(depth)
-    tol = 1e-6 * float(np.ptp(v, axis=0).max())
-    matched = _faces_on_hull_facets(hull, v, f, n, depth, c, tol)
-    rest = np.flatnonzero(~matched)
-    hv = v[hull.vertices] - c
+    extent = float(np.ptp(v, axis=0).max())
+    tol = 1e-6 * extent
+    hv = v[hull.vertex_ids] - c
+    local = np.full(len(v), -1)
+    local[hull.vertex_ids] = np.arange(len(hull.vertex_ids))
+    on_hull = local[f]  # (F, 3): each face vertex's hull id, -1 if inside
+    cur = np.where(on_hull[:, 0] >= 0, on_hull[:, 0], np.maximum(on_hull.max(axis=1), 0))
+    value = np.einsum("ij,ij->i", n, hv[cur])
+    active = np.arange(len(f))
+    for _ in range(_CLIMB_STEPS):
+        if (value[active] > depth[active] + tol).any():
+            return not_convex
+        at = cur[active]
+        k = hull.count[at]
+        face = np.repeat(np.arange(active.size), k)
+        first = np.cumsum(k) - k
+        nb = hull.neighbours[np.repeat(hull.start[at], k) + np.arange(k.sum()) - first[face]]
+        heights = np.einsum("ij,ij->i", n[active[face]], hv[nb])
+        best = np.maximum.reduceat(heights, first)
+        rising = best > value[active] + 1e-12 * extent
+        if not rising.any():
+            active = active[:0]
+            break
+        # the highest neighbour of each rising face (the last of equal ones)
+        top = np.flatnonzero(heights == best[face])
+        last = np.zeros(active.size, dtype=np.intp)
+        last[face[top]] = top
+        cur[active[rising]] = nb[last[rising]]
+        value[active[rising]] = best[rising]
+        active = active[rising]
+    if (value > depth + tol).any():
+        return not_convex
     step = max(1, _CHUNK // max(len(hv), 1))
-    for i in range(0, rest.size, step):
-        idx = rest[i : i + step]
+    for i in range(0, active.size, step):  # faces still climbing: the exact test
+        idx = active[i : i + step]
         if ((hv @ n[idx].T) - depth[idx][None, :]).max() > tol:
-            return shape0
-    return MeshShape(float(depth.min()), shape0.hull_vertices)
-
-
-def _faces_on_hull_facets(
-    hull: ConvexHull,
-    v: np.ndarray,
-    f: np.ndarray,
-    n: np.ndarray,
-    depth: np.ndarray,
-    c: np.ndarray,
-    tol: float,
-) -> np.ndarray:
-    """Per face: does its plane equal (normal within 1e-9 rad^2, offset within ``tol``) the
-    plane of a hull facet at its first vertex? Then no vertex is in front of it."""
-    facets = hull.simplices  # (Hf, 3) triangulated facets, outward unit normals in equations
-    nf = len(facets)
-    # Vertex -> incident facets (CSR), plus the facet Qhull assigned each coplanar point to.
-    owner = np.concatenate([facets.ravel(), hull.coplanar[:, 0]])
-    facet = np.concatenate([np.repeat(np.arange(nf), 3), hull.coplanar[:, 1]])
-    order = np.argsort(owner, kind="stable")
-    owner, facet = owner[order], facet[order]
-    start = np.searchsorted(owner, np.arange(len(v)))
-    count = np.searchsorted(owner, np.arange(len(v)), side="right") - start
-    a = f[:, 0]
-    k = count[a]
-    face_of = np.repeat(np.arange(len(f)), k)
-    cand = facet[np.repeat(start[a], k) + (np.arange(k.sum()) - np.repeat(np.cumsum(k) - k, k))]
-    eq = hull.equations[cand]  # (a, b, c, d): a x + b y + c z + d = 0, (a, b, c) unit outward
-    dots = np.einsum("ij,ij->i", eq[:, :3], n[face_of])
-    offset = -eq[:, 3] - eq[:, :3] @ c  # facet plane's distance from the centroid
-    ok = (dots > 1.0 - 5e-10) & (np.abs(offset - depth[face_of]) <= tol)
-    matched = np.zeros(len(f), dtype=bool)
-    matched[face_of[ok]] = True
-    return matched
+            return not_convex
+    return MeshShape(float(depth.min()), not_convex.hull_vertices)
 
 
 @dataclass(frozen=True)
@@ -173,8 +209,10 @@ class RayModel:
         inradius = np.zeros(model.ngeom)  # radius of a ball inside the geom (0: unknown)
         self._mesh_hull: dict[int, np.ndarray] = {}  # geom -> its mesh's hull vertices
         for i in np.flatnonzero(seen & (gt == int(T.mjGEOM_MESH))):
-            vert, face = self._mesh_arrays(int(model.geom_dataid[i]))
-            shape = mesh_shape(vert, face)
+            mesh_id = int(model.geom_dataid[i])
+            vert, face = self._mesh_arrays(mesh_id)
+            hull = HullGraph.from_mujoco(model, mesh_id) or HullGraph.from_points(vert)
+            shape = mesh_shape(vert, face, hull)
             inradius[i] = shape.inradius
             self.interpolable[i] = shape.inradius > 0
             self._mesh_hull[int(i)] = vert[shape.hull_vertices].astype(np.float64)
