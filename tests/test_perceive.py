@@ -185,3 +185,12 @@ def test_readers_accept_the_common_variants(tmp_path):
     assert np.allclose(read_depth(tmp_path / "d.png", depth_scale=1e-4), 1.25)
     k = parse_intrinsics("290, 291, 14.5, 9.5", 30, 20)
     assert (k.fx, k.fy, k.cx, k.cy, k.width, k.height) == (290, 291, 14.5, 9.5, 30, 20)
+
+
+def test_perceive_modules_import_neither_sim_nor_envs():
+    code = ("import sys, shapegrasp_env.perception.perceive_cli, shapegrasp_env.perception.overlay;"
+            " bad = [m for m in sys.modules if m.startswith(('shapegrasp_env.sim', "
+            "'shapegrasp_env.envs', 'mujoco'))]; print(bad); sys.exit(1 if bad else 0)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stdout + out.stderr
