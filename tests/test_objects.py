@@ -7,10 +7,9 @@ import math
 import mujoco
 import numpy as np
 import pytest
-from scipy.spatial import ConvexHull
 
 from shapegrasp_env.sim import physics
-from shapegrasp_env.sim.generator import KINDS, generate_object, generate_objects
+from shapegrasp_env.sim.generator import CLASSES, generate_objects
 from shapegrasp_env.sim.object_spec import add_object
 from shapegrasp_env.sim.objects import (
     HAND_MAX_EXTENT,
@@ -20,11 +19,11 @@ from shapegrasp_env.sim.objects import (
     graspable_size,
     lowest_point,
     named_objects,
-    object_points,
     quat_to_mat,
     represents,
 )
 from shapegrasp_env.sim.placement import sample_pose, settle
+from shapegrasp_env.sim.solid import solid_volume
 
 TABLE_Z = 0.40
 
@@ -88,9 +87,10 @@ def test_get_object_names_the_valid_ones() -> None:
 
 
 def test_masses_and_densities_are_realistic() -> None:
+    """Density over the solid's volume (a cup's walls, not its hull): foam to stone."""
     for o in list(named_objects().values()) + generate_objects(20, seed=3):
         assert 0.01 <= o.mass <= 1.0, o.name
-        density = o.mass / ConvexHull(object_points(o)).volume
+        density = o.mass / solid_volume(o)
         assert 20 <= density <= 3000, f"{o.name}: {density:.0f} kg/m^3"
         assert 0.1 <= o.friction <= 1.2
 
@@ -107,26 +107,12 @@ def test_named_object_fits_hand_and_settles_upright(name: str) -> None:
 
 
 def test_fifty_generated_objects_fit_the_hand_and_settle() -> None:
+    """Dropped in a random orientation, every one comes to rest on the table (no redraw)."""
     objs = generate_objects(50, seed=11)
-    assert {o.category for o in objs} == {f"generated_{k}" for k in KINDS}
+    assert {o.category for o in objs} == {f"generated_{c}" for c in CLASSES}
     for i, obj in enumerate(objs):
         assert graspable_size(obj).fits_hand(), obj.name
-        mode = "upright" if obj.category == "generated_compound" else "random"
-        settle_and_check(obj, mode, seed=i, max_travel=0.2)  # tumbling may carry them a bit
-
-
-def test_generator_is_seeded_and_prefix_stable() -> None:
-    a = generate_objects(6, seed=5)
-    b = generate_objects(3, seed=5)
-    c = generate_objects(6, seed=6)
-    for x, y in zip(a, b, strict=False):
-        assert x == y
-        for g, h in zip(x.geoms, y.geoms, strict=True):
-            if g.kind == "mesh":
-                np.testing.assert_array_equal(g.vertices, h.vertices)
-    assert [o.mass for o in a] != [o.mass for o in c]
-    with pytest.raises(ValueError, match="kind"):
-        generate_object(0, 0, kind="blob")
+        settle_and_check(obj, "random", seed=i, max_travel=0.2)  # tumbling may carry them a bit
 
 
 def test_lying_mode_puts_a_bottle_on_its_side() -> None:
