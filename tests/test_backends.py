@@ -1,5 +1,5 @@
-"""backends.map_unordered: results, job errors, killed workers retried, workers that die with
-their parent, init errors as one exception; the Ray backend gives the same results."""
+"""backends.map_unordered, process backend: results, job errors, killed workers retried,
+workers that die with their parent, init errors as one exception (Ray: test_ray_backend.py)."""
 
 from __future__ import annotations
 
@@ -102,27 +102,3 @@ def test_workers_die_with_a_parent_killed_by_sigkill(tmp_path: Path) -> None:
         parent.wait()
     assert fh.wait_until(lambda: not any(fh.alive(p) for p in tree), 5), \
         f"orphans left: {[p for p in tree if fh.alive(p)]}"
-
-
-# ------------------------------------------------------------------------------------ Ray
-@pytest.fixture(scope="module")
-def ray_local():
-    ray = pytest.importorskip("ray")
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
-             runtime_env={"env_vars": {"PYTHONPATH": str(Path(__file__).parent)}})
-    yield ray
-    ray.shutdown()
-
-
-def test_ray_gives_the_process_results_and_retries_a_killed_worker(ray_local,
-                                                                   tmp_path: Path) -> None:
-    got = outcomes(map_unordered(fh.init, (10, str(tmp_path)), fh.square, ITEMS, workers=2,
-                                 backend="ray"))
-    assert (tmp_path / "killed_once").exists()
-    assert got == EXPECTED
-    (tmp_path / "always").touch()
-    got = outcomes(map_unordered(fh.init, (10, str(tmp_path)), fh.square, ITEMS, workers=2,
-                                 backend="ray", retries=0))
-    assert got.pop(5).startswith("WorkerLost: the Ray worker died")
-    with pytest.raises(ValueError, match="bad.obj"):
-        list(map_unordered(fh.failing_init, (), fh.square, ITEMS, workers=2, backend="ray"))

@@ -103,3 +103,14 @@ def test_sigkill_of_evaluate_leaves_no_workers_and_a_resume_completes_it(
     resumed = read_records(out / "episodes.jsonl")
     assert strip(resumed) == reference  # no record lost, none doubled, the same outcomes
     assert strip(resumed[:len(done)]) == strip(done)  # the kept records were not rewritten
+
+
+def test_a_bad_mesh_with_two_workers_is_one_named_error_line(tmp_path: Path, capfd) -> None:
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    (meshes / "flat.obj").write_text("v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nf 1 2 3\n")
+    argv = [*BASE[:4], "--objects-dir", str(meshes), *BASE[6:], "--workers", "2",
+            "--out", str(tmp_path / "run")]
+    assert main(argv) == 2
+    lines = [x for x in capfd.readouterr().err.splitlines() if x.strip()]  # workers' too
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "flat.obj" in lines[0], lines

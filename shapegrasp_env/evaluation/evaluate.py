@@ -14,11 +14,13 @@ from policies import POLICY_NAMES
 from policies.scripted import DEFAULT_THRESHOLD
 from shapegrasp_env.evaluation.backends import BACKENDS, WorkerLost
 from shapegrasp_env.evaluation.report import console_table, write_run_outputs
+from shapegrasp_env.evaluation.runlock import run_lock
 from shapegrasp_env.evaluation.runner import (
     ENV_IDS,
     EPISODES_FILE,
     RunSpec,
     read_records,
+    require_resumable,
     run_episodes,
     seeded_specs,
 )
@@ -144,13 +146,16 @@ def evaluate(args: argparse.Namespace, command: str | None = None) -> dict[str, 
         single_view=args.single_view,
     )
     out = Path(args.out)
-    records = run_episodes(run, seeded_specs(args.episodes, args.seed), out, args.workers,
-                           resume=args.resume, progress=not args.no_progress,
-                           backend=args.backend, command=command)
-    results = summarize(records, run.scenario, run.policy)
-    results.update(seed=args.seed, env_kwargs=run.env_kwargs, model=run.model,
-                   threshold=run.threshold, single_view=run.single_view)
-    write_run_outputs(out, results, records, command, run.threshold)
+    if args.resume:
+        require_resumable(out)  # before the lock creates the folder
+    with run_lock(out):  # held until the outputs are written, not only while episodes run
+        records = run_episodes(run, seeded_specs(args.episodes, args.seed), out, args.workers,
+                               resume=args.resume, progress=not args.no_progress,
+                               backend=args.backend, command=command)
+        results = summarize(records, run.scenario, run.policy)
+        results.update(seed=args.seed, env_kwargs=run.env_kwargs, model=run.model,
+                       threshold=run.threshold, single_view=run.single_view)
+        write_run_outputs(out, results, records, command, run.threshold)
     return results
 
 

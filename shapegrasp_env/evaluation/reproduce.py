@@ -24,6 +24,7 @@ from policies.scripted import DEFAULT_THRESHOLD
 from shapegrasp_env.evaluation import figures
 from shapegrasp_env.evaluation.episodes import EpisodeSpec
 from shapegrasp_env.evaluation.report import ci, pct, write_run_outputs
+from shapegrasp_env.evaluation.runlock import run_lock
 from shapegrasp_env.evaluation.runner import RunSpec, run_episodes
 from shapegrasp_env.evaluation.stats import rate, wilson
 from shapegrasp_env.evaluation.summary import summarize
@@ -101,12 +102,13 @@ def _objects(full: tuple[str, ...], quick: bool) -> tuple[str, ...]:
 
 def _run(opts: ReproduceOptions, folder: Path, run: RunSpec, specs: Sequence[EpisodeSpec]
          ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
-    records = run_episodes(run, specs, folder, opts.workers, resume="auto",
-                           progress=opts.progress, backend=opts.backend)
-    results = summarize(records, run.scenario, run.policy)
-    results.update(env_kwargs=run.env_kwargs, threshold=run.threshold,
-                   single_view=run.single_view)
-    write_run_outputs(folder, results, records, None, run.threshold)
+    with run_lock(folder):  # held until the outputs are written
+        records = run_episodes(run, specs, folder, opts.workers, resume="auto",
+                               progress=opts.progress, backend=opts.backend)
+        results = summarize(records, run.scenario, run.policy)
+        results.update(env_kwargs=run.env_kwargs, threshold=run.threshold,
+                       single_view=run.single_view)
+        write_run_outputs(folder, results, records, None, run.threshold)
     return results, records
 
 

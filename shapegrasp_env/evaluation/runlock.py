@@ -3,6 +3,8 @@
 The lock file keeps the PID of the run that holds (or last held) it. The kernel releases an
 ``flock`` when its process ends, however it ends, so a lock left by a killed run is simply
 taken over; a second live run into the same folder gets ``RunLocked`` naming the first's PID.
+The lock is re-entrant within one process (a CLI may hold it around a runner that takes it
+again), never across processes.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 LOCK_FILE = ".lock"
+_HELD: dict[Path, int] = {}  # folders this process holds -> nesting depth
 
 
 class RunLocked(FileExistsError):
@@ -26,6 +29,14 @@ def run_lock(folder: str | Path) -> Iterator[Path]:
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / LOCK_FILE
+    key = folder.resolve()
+    if key in _HELD:
+        _HELD[key] += 1
+        try:
+            yield path
+        finally:
+            _HELD[key] -= 1
+        return
     fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
     try:
         try:
@@ -38,6 +49,10 @@ def run_lock(folder: str | Path) -> Iterator[Path]:
             ) from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
-        yield path
+        _HELD[key] = 1
+        try:
+            yield path
+        finally:
+            del _HELD[key]
     finally:
         os.close(fd)  # releases the flock; the file stays (removing it would race)

@@ -180,11 +180,7 @@ def _prepare(out: Path, run: RunSpec, specs: Sequence[EpisodeSpec], resume: Resu
         _rewrite(episodes_file, records)  # drops a torn last line
         return records
     if resume is True:
-        raise FileNotFoundError(
-            f"--resume: {run_file} not found, so {out} holds no run to continue"
-            + (f" ({episodes_file} is left as it is)" if has_records else "")
-            + "; drop --resume to start a new run there"
-        )
+        require_resumable(out)
     if has_records:
         raise FileExistsError(
             f"{episodes_file} already has records"
@@ -195,6 +191,18 @@ def _prepare(out: Path, run: RunSpec, specs: Sequence[EpisodeSpec], resume: Resu
     _write_json(run_file, {**settings, "provenance": provenance})
     episodes_file.write_text("")
     return []
+
+
+def require_resumable(out: Path) -> None:
+    """``FileNotFoundError`` unless ``out`` holds a run's ``run.json`` (its records stay)."""
+    run_file, episodes_file = out / RUN_FILE, out / EPISODES_FILE
+    if not run_file.exists():
+        has_records = episodes_file.exists() and episodes_file.stat().st_size > 0
+        raise FileNotFoundError(
+            f"--resume: {run_file} not found, so {out} holds no run to continue"
+            + (f" ({episodes_file} is left as it is)" if has_records else "")
+            + "; drop --resume to start a new run there"
+        )
 
 
 def _write_json(path: Path, value: dict[str, Any]) -> None:
@@ -238,8 +246,8 @@ def run_episodes(
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     check_backend(backend)
-    if resume is True and not (out / RUN_FILE).exists():  # before the lock creates the folder
-        _prepare(out, run, specs, resume, {})
+    if resume is True:
+        require_resumable(out)  # before the lock creates the folder
     provenance = run_provenance(resolved_configs(run), command)
     provenance.update(backend=backend, workers=workers)
     with run_lock(out):
