@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Benchmarks: ``python scripts/benchmark.py {sensor,perception,trial,env} [--json]``."""
+"""Benchmarks: ``python scripts/benchmark.py {sensor,perception,trial,env,bigmesh} [--json]``."""
 
 import sys
 

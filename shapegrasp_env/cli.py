@@ -8,11 +8,11 @@ import json
 import sys
 from collections.abc import Sequence
 
-BENCHMARKS = ("sensor", "perception", "trial", "env")
+BENCHMARKS = ("sensor", "perception", "trial", "env", "bigmesh")
 
 
 def bench_main(argv: Sequence[str] | None = None) -> int:
-    """``shapegrasp-bench {sensor,perception,trial,env} [--json]``.
+    """``shapegrasp-bench {sensor,perception,trial,env,bigmesh} [--json]``.
 
     Each benchmark lives in ``shapegrasp_env.benchmarks.<name>`` with ``add_arguments(parser)``
     and ``run(args) -> dict``. Keys of the JSON line (stable): sensor ``ms_per_frame``,
