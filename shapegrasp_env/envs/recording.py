@@ -165,7 +165,7 @@ def caption(image: np.ndarray, lines: Sequence[str]) -> np.ndarray:
     from PIL import Image, ImageDraw, ImageFont
 
     height = image.shape[0]
-    size = max(9, round(height / 28))
+    size = max(10, round(height / 25))
     try:
         font = ImageFont.load_default(size=size)
     except (TypeError, OSError):  # Pillow without FreeType: the fixed bitmap font
