@@ -102,3 +102,17 @@ def test_workers_die_with_a_parent_killed_by_sigkill(tmp_path: Path) -> None:
         parent.wait()
     assert fh.wait_until(lambda: not any(fh.alive(p) for p in tree), 5), \
         f"orphans left: {[p for p in tree if fh.alive(p)]}"
+
+
+def test_the_ray_backend_without_ray_says_how_to_install_it(monkeypatch, tmp_path: Path,
+                                                            capsys) -> None:
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    with pytest.raises(ImportError, match=r"pip install 'shapegrasp\[ray\]'"):
+        map_unordered(fh.init, (0,), fh.square, ITEMS, workers=2, backend="ray")
+    from shapegrasp_env.evaluation.evaluate import main
+
+    argv = ["--scenario", "table", "--policy", "descriptor", "--episodes", "1", "--seed", "0",
+            "--backend", "ray", "--out", str(tmp_path / "run")]
+    assert main(argv) == 2
+    assert "pip install 'shapegrasp[ray]'" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()  # refused before anything was written

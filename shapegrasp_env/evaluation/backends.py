@@ -67,8 +67,11 @@ class WorkerLost(RuntimeError):
 
 
 def check_backend(backend: str) -> str:
+    """``backend`` if it is known and usable here (Ray importable), else a clear error."""
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    if backend == "ray":
+        _import_ray()
     return backend
 
 
@@ -226,10 +229,12 @@ def _process_map(init, init_args, job, items, workers, per_worker, retries, tear
     pending: deque[int] = deque(range(len(items)))
     attempts = [0] * len(items)
     init_deaths = 0
-    pool = [_ProcessWorker(ctx, init, init_args, job, teardown) for _ in range(workers)]
+    pool: list[_ProcessWorker] = []
     finished = False
     try:
         while pending or any(w.in_flight for w in pool):
+            while pending and len(pool) < workers:  # at the start, and for each one that died
+                pool.append(_ProcessWorker(ctx, init, init_args, job, teardown))
             for w in pool:
                 while w.ready and pending and len(w.in_flight) < per_worker:
                     key = pending.popleft()
@@ -269,7 +274,7 @@ def _process_map(init, init_args, job, items, workers, per_worker, retries, tear
                             f"running this item, {attempts[key]} time(s)")
                 w.in_flight.clear()
                 w.stop(graceful=False)
-                pool[pool.index(w)] = _ProcessWorker(ctx, init, init_args, job, teardown)
+                pool.remove(w)
         finished = True
     finally:
         for w in pool:
@@ -322,13 +327,16 @@ def _ray_map(init, init_args, job, items, workers, per_worker, retries, teardown
             self.ready = False
             self.in_flight: dict[Any, int] = {}  # object ref -> item key
 
+    workers = min(workers, len(items))
     pending: deque[int] = deque(range(len(items)))
     attempts = [0] * len(items)
     init_deaths = 0
-    actors = [Actor() for _ in range(min(workers, len(items)))]
+    actors: list[Actor] = []
     finished = False
     try:
         while pending or any(a.in_flight for a in actors):
+            while pending and len(actors) < workers:  # at the start, and for each one that died
+                actors.append(Actor())
             for a in actors:
                 while a.ready and pending and len(a.in_flight) < per_worker:
                     key = pending.popleft()
@@ -354,7 +362,7 @@ def _ray_map(init, init_args, job, items, workers, per_worker, retries, teardown
                             items[key], f"WorkerLost: the Ray worker died ({why}) while "
                             f"running this item, {attempts[key]} time(s)")
                 ray.kill(a.handle)
-                actors[actors.index(a)] = Actor()
+                actors.remove(a)
                 continue
             if not a.ready:
                 if value is not None:

@@ -12,7 +12,7 @@ from typing import Any
 
 from policies import POLICY_NAMES
 from policies.scripted import DEFAULT_THRESHOLD
-from shapegrasp_env.evaluation.backends import BACKENDS, WorkerLost
+from shapegrasp_env.evaluation.backends import BACKENDS, WorkerLost, check_backend
 from shapegrasp_env.evaluation.report import console_table, write_run_outputs
 from shapegrasp_env.evaluation.runlock import run_lock
 from shapegrasp_env.evaluation.runner import (
@@ -146,8 +146,9 @@ def evaluate(args: argparse.Namespace, command: str | None = None) -> dict[str, 
         single_view=args.single_view,
     )
     out = Path(args.out)
+    check_backend(args.backend)  # these two before the lock creates the folder
     if args.resume:
-        require_resumable(out)  # before the lock creates the folder
+        require_resumable(out)
     with run_lock(out):  # held until the outputs are written, not only while episodes run
         records = run_episodes(run, seeded_specs(args.episodes, args.seed), out, args.workers,
                                resume=args.resume, progress=not args.no_progress,
