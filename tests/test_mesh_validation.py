@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import importlib.util
 import struct
+import subprocess
 import sys
 import time
 import warnings
@@ -165,7 +166,8 @@ def test_option_out_of_range_is_refused_naming_the_key(
     box().export(tmp_path / "cube.stl")
     (tmp_path / "objects.yaml").write_text(f"cube.stl: {entry}\n")
     t0 = time.perf_counter()
-    with pytest.raises(MeshLoadError, match=rf"objects\.yaml:cube\.stl\.{key}: must be in \["):
+    # Non-finite numbers are caught by the config loader, ranges here: both name the key.
+    with pytest.raises(MeshLoadError, match=rf"objects\.yaml:cube\.stl\.{key}: "):
         load_objects_dir(tmp_path)
     assert time.perf_counter() - t0 < 5.0  # refused before any CoACD run
 
@@ -187,6 +189,56 @@ def test_coacd_stuck_on_a_bad_threshold_is_stopped_at_the_limit() -> None:
             "cube.stl", mesh.vertices, mesh.faces, CoacdParams(-1.0, 8), timeout_s=2.0
         )
     assert time.perf_counter() - t0 < 10.0
+
+
+def _children(pid: int) -> list[int]:
+    """Process ids whose parent is ``pid`` (from /proc)."""
+    kids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            kids.append(int(stat.parent.name))
+    return kids
+
+
+def _running(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@needs_coacd
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="Linux death signal")
+def test_coacd_child_dies_with_its_parent(tmp_path: Path) -> None:
+    """A killed loader leaves no CoACD process running (issue 14: orphaned workers)."""
+    script = tmp_path / "parent.py"
+    script.write_text(
+        "import trimesh\n"
+        "from shapegrasp_env.sim import decomposition\n"
+        "m = trimesh.creation.box(extents=(0.1, 0.1, 0.1))\n"
+        "decomposition.run_coacd_subprocess('cube.stl', m.vertices, m.faces,\n"
+        "    decomposition.CoacdParams(-1.0, 8), timeout_s=300)\n"
+    )
+    parent = subprocess.Popen([sys.executable, str(script)])
+    try:
+        deadline = time.perf_counter() + 30
+        while not _children(parent.pid) and time.perf_counter() < deadline:
+            time.sleep(0.05)
+        (child,) = _children(parent.pid)
+        time.sleep(1.0)  # the child is inside CoACD, which would run for ever
+        assert _running(child)
+    finally:
+        parent.kill()
+        parent.wait()
+    deadline = time.perf_counter() + 10
+    while _running(child) and time.perf_counter() < deadline:
+        time.sleep(0.05)
+    assert not _running(child), f"CoACD child {child} outlived its killed parent"
 
 
 @needs_coacd

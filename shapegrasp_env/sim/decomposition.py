@@ -6,6 +6,7 @@ seconds to minutes. So ``decompose`` runs it in a child process (``python -m
 shapegrasp_env.sim.decomposition IN OUT``) that is killed when the time limit passes, and keeps
 each result in a cache folder keyed by a hash of the triangles given to CoACD (the mesh file's
 content after scaling) and the parameters: the second load of a mesh reads the parts from disk.
+The child dies with its parent (Linux), so a killed run leaves no CoACD process behind.
 
 Cache folder: ``$SHAPEGRASP_CACHE/coacd`` if that variable is set, else
 ``$XDG_CACHE_HOME/shapegrasp/coacd`` (default ``~/.cache/shapegrasp/coacd``). An unreadable
@@ -101,7 +102,11 @@ def run_coacd_subprocess(
         )
         try:
             done = subprocess.run(
-                worker_command(src, dst), capture_output=True, text=True, timeout=timeout_s
+                worker_command(src, dst),
+                capture_output=True,
+                text=True,
+                timeout=timeout_s,
+                env=_child_env(),
             )
         except subprocess.TimeoutExpired as exc:
             raise DecompositionError(
@@ -119,7 +124,22 @@ def run_coacd_subprocess(
 
 def worker_command(src: Path, dst: Path) -> list[str]:
     """The child's command line (a function so tests can check the limit on a stuck child)."""
-    return [sys.executable, "-m", "shapegrasp_env.sim.decomposition", str(src), str(dst)]
+    return [
+        sys.executable,
+        "-m",
+        "shapegrasp_env.sim.decomposition",
+        str(src),
+        str(dst),
+        str(os.getpid()),
+    ]
+
+
+def _child_env() -> dict[str, str]:
+    """The parent's environment, with this package importable even if it is not installed."""
+    env = dict(os.environ)
+    root = str(Path(__file__).resolve().parents[2])
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
+    return env
 
 
 def _load_parts(path: Path) -> list[np.ndarray]:
@@ -170,23 +190,27 @@ def _coacd_version() -> str:
         return "unknown"
 
 
-def _die_with_parent() -> None:
-    """Linux: have the kernel kill this child when its parent dies (no orphaned CoACD runs)."""
-    if not sys.platform.startswith("linux"):
-        return
-    import ctypes
-    import signal
+def _die_with_parent(parent_pid: int) -> None:
+    """Linux: have the kernel kill this child when its parent dies (no orphaned CoACD runs).
 
-    pr_set_pdeathsig = 1
-    try:
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(pr_set_pdeathsig, signal.SIGKILL)
-    except OSError:
-        pass
+    A parent that died before the request took effect is noticed by the changed parent id.
+    """
+    if sys.platform.startswith("linux"):
+        import ctypes
+        import signal
+
+        pr_set_pdeathsig = 1
+        try:
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(pr_set_pdeathsig, signal.SIGKILL)
+        except OSError:
+            pass
+    if os.getppid() != parent_pid:
+        os._exit(1)
 
 
-def _worker(src: str, dst: str) -> None:
+def _worker(src: str, dst: str, parent_pid: int) -> None:
     """Child process: read the mesh and parameters from ``src``, write the parts to ``dst``."""
-    _die_with_parent()
+    _die_with_parent(parent_pid)
     import coacd
 
     with np.load(src) as data:
@@ -204,4 +228,4 @@ def _worker(src: str, dst: str) -> None:
 
 
 if __name__ == "__main__":
-    _worker(sys.argv[1], sys.argv[2])
+    _worker(sys.argv[1], sys.argv[2], int(sys.argv[3]))
