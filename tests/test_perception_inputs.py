@@ -11,7 +11,9 @@ from shapegrasp_env.perception import (
     CameraIntrinsics,
     PerceptionConfig,
     PerceptionPipeline,
+    as_pose,
     centroid_pregrasp,
+    depth_to_world_points,
 )
 
 PIPE = PerceptionPipeline()
@@ -121,3 +123,78 @@ def test_perception_imports_neither_sim_nor_envs():
             "'shapegrasp_env.envs', 'mujoco'))]; print(bad); sys.exit(1 if bad else 0)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+# ------------------------------------------- camera validation (issue 14 item 13) and clouds
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("fx", 0.0), ("fx", -288.0), ("fx", np.nan), ("fx", np.inf), ("fx", 1e-9), ("fy", 0.0),
+     ("fy", np.nan), ("fx", "288"), ("fx", None), ("fx", True), ("fx", 1e9),
+     ("cx", -3.0), ("cx", 400.0), ("cy", np.nan), ("width", 0), ("width", 320.0),
+     ("height", "240"), ("height", True)],
+)
+def test_malformed_intrinsics_are_value_errors(field, value):
+    good = INTRINSICS.as_dict()
+    with pytest.raises(ValueError, match=field):
+        CameraIntrinsics(**{**good, field: value})
+
+
+def test_intrinsics_take_numpy_scalars_as_python_numbers():
+    k = CameraIntrinsics(fx=np.float32(288.0), fy=np.float64(289.0), cx=np.float16(159.5),
+                         cy=np.int64(119), width=np.int32(320), height=np.uint16(240))
+    assert type(k.fx) is float and type(k.width) is int and k.height == 240
+    assert CameraIntrinsics(**k.as_dict()) == k
+
+
+@pytest.mark.parametrize(
+    "pose",
+    [T @ np.diag([1.0, 1.0, -1.0, 1.0]), T @ np.diag([2.0, 2.0, 2.0, 1.0]),
+     np.where(np.eye(4) > 0, np.nan, T), "eye(4)", np.vstack([T[:3], [0.0, 0.0, 0.5, 1.0]]),
+     np.array([[object()] * 4] * 4), T.astype(bool)],
+    ids=["mirror", "scaled", "nan", "string", "last-row", "object", "bool"],
+)
+def test_malformed_poses_are_value_errors(pose):
+    depth = np.zeros((240, 320), np.float32)
+    for call in (PIPE.detect, centroid_pregrasp, depth_to_world_points):
+        with pytest.raises(ValueError, match="world_T_camera"):
+            call(depth, INTRINSICS, pose)
+
+
+def test_list_and_float16_poses_are_converted():
+    depth, Tc, _ = frame("ball", 0.7, 45.0, 0.0)
+    reference = PIPE.detect(depth, INTRINSICS, Tc)
+    as_list = PIPE.detect(depth, INTRINSICS, Tc.tolist())
+    assert [p.score for p in as_list.pregrasps] == [p.score for p in reference.pregrasps]
+    half = PIPE.detect(depth, INTRINSICS, Tc.astype(np.float16))
+    assert half.pregrasps and half.pregrasps[0].strategy == "sphere"
+    R = half.pregrasps[0].pose[:3, :3]
+    assert np.allclose(R.T @ R, np.eye(3), atol=1e-9)  # a rounded pose is made rigid
+    np.testing.assert_array_equal(as_pose(Tc), Tc)  # an exact pose passes unchanged
+
+
+def test_depth_to_world_points_maps_a_plane_back_exactly():
+    k = CameraIntrinsics(fx=300.0, fy=280.0, cx=150.25, cy=130.5, width=320, height=240)
+    Tc = look_at(eye=(0.3, -0.5, 0.9), target=(0.05, 0.1, 0.12))
+    height = 0.12
+    rays = k.pixel_rays() @ Tc[:3, :3].T  # world directions with camera z = 1
+    t = (height - Tc[2, 3]) / rays[..., 2]  # the z-depth of the plane z = height
+    depth = np.where(t > 0, t, 0.0)
+    depth[::7, ::5] = 0.0  # no readings
+    depth[3, :] = np.nan
+    points = depth_to_world_points(depth, k, Tc)
+    valid = np.isfinite(depth) & (depth > 0)
+    assert points.shape == (int(valid.sum()), 3)
+    np.testing.assert_allclose(points[:, 2], height, atol=1e-12)
+    expected = Tc[:3, 3] + rays[valid] * depth[valid][:, None]
+    np.testing.assert_allclose(points, expected, atol=1e-12)
+
+
+def test_depth_to_world_points_of_a_rendered_table_lies_on_it():
+    from synthetic_depth import SensorNoise, render_depth, table_scene
+
+    Tc = look_at(eye=(0.0, -0.6, 0.9), target=(0, 0, 0.3))
+    depth = render_depth([table_scene(0.3)], INTRINSICS, Tc,
+                         noise=SensorNoise(enabled=False))
+    points = depth_to_world_points(depth, INTRINSICS, Tc)
+    assert len(points) > 0.9 * depth.size
+    np.testing.assert_allclose(points[:, 2], 0.3, atol=1e-5)  # float32 depth rounding only

@@ -22,6 +22,8 @@ MIN_FOV_DEG = 0.5
 ROTATION_TOL = 1e-4
 """Largest deviation of ``R^T R`` from the identity (float32/float64 input); float16 input gets
 ``4 * eps(float16)``."""
+EXACT_ROTATION_TOL = 1e-9
+"""Poses deviating more than this (but within ``ROTATION_TOL``) are made exactly rigid."""
 
 
 @dataclass(frozen=True)
@@ -69,8 +71,8 @@ class CameraIntrinsics:
                 )
         if not (0.0 <= self.cx <= self.width and 0.0 <= self.cy <= self.height):
             raise ValueError(
-                f"CameraIntrinsics principal point ({self.cx}, {self.cy}) lies outside the "
-                f"{self.width}x{self.height} image"
+                f"CameraIntrinsics principal point (cx, cy) = ({self.cx}, {self.cy}) lies "
+                f"outside the {self.width}x{self.height} image"
             )
 
     @classmethod
@@ -109,7 +111,8 @@ def as_pose(pose: Any, name: str = "world_T_camera") -> np.ndarray:
 
     Accepts anything numeric numpy can read as a 4x4 (lists, float16/float32 arrays); rejects
     strings, non-finite entries, a last row other than (0, 0, 0, 1) and a rotation block that is
-    not orthonormal with determinant +1 (a mirror or a scaled frame).
+    not orthonormal with determinant +1 (a mirror or a scaled frame). A pose that is rigid only
+    to its rounding (float16, a few printed digits) is replaced by the nearest rigid one.
     """
     if isinstance(pose, (str, bytes)):
         raise ValueError(f"{name} must be a 4x4 numeric matrix, got a string")
@@ -130,9 +133,17 @@ def as_pose(pose: Any, name: str = "world_T_camera") -> np.ndarray:
     if not np.allclose(T[3], (0.0, 0.0, 0.0, 1.0), atol=tol, rtol=0.0):
         raise ValueError(f"{name} must have the last row (0, 0, 0, 1), got {T[3].tolist()}")
     R = T[:3, :3]
-    if not np.allclose(R.T @ R, np.eye(3), atol=tol, rtol=0.0) or np.linalg.det(R) < 0:
+    deviation = float(np.abs(R.T @ R - np.eye(3)).max())
+    if not deviation <= tol or np.linalg.det(R) < 0:
         raise ValueError(f"{name}[:3, :3] must be a rotation matrix (orthonormal, det +1), "
                          f"got {R.tolist()}")
+    if deviation > EXACT_ROTATION_TOL or T[3, :3].any() or T[3, 3] != 1.0:
+        # A rounded pose (float16/float32, printed digits): the nearest rigid transform, so
+        # that the poses computed from it are rigid too. Exact float64 poses pass unchanged.
+        U, _, Vt = np.linalg.svd(R)
+        T = T.copy()
+        T[:3, :3] = U @ Vt
+        T[3] = (0.0, 0.0, 0.0, 1.0)
     return T
 
 

@@ -55,8 +55,7 @@ class PerceptionPipeline:
                rng: np.random.Generator | None = None) -> Detection:
         """Pre-grasps of one frame. ``rng`` drives RANSAC; default: seeded from the config."""
         cfg = self.config
-        check_inputs(depth, intrinsics, world_T_camera)
-        T = np.asarray(world_T_camera, dtype=np.float64)
+        T = check_inputs(depth, intrinsics, world_T_camera)  # float64, rigid
         rng = rng if rng is not None else np.random.default_rng(cfg.ransac.seed)
         timings: dict[str, float] = {}
         clock = time.perf_counter
