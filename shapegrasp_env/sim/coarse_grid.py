@@ -30,7 +30,8 @@ _NEIGHBOURS = np.array([(dv, du) for dv in (-1, 0, 1) for du in (-1, 0, 1)]).T  
 @dataclass(frozen=True)
 class CastImage:
     """One ideal image, flat (H * W): z-depth (float32, 0 = no hit within max range), |cos
-    incidence| (float32), and how to get the hit geom ids (``geom_ids()``)."""
+    incidence| (float32), and how to get the hit geom ids (``geom_ids()``). The arrays may be
+    the grid's work buffers: valid until its next ``cast_image``."""
 
     depth: np.ndarray
     cos_incidence: np.ndarray
@@ -90,8 +91,10 @@ class CoarseGrid:
         take = starts[:, None] + np.minimum(slot, counts[:, None] - 1)
         tiles = order[take]  # (tiles, width) pixel indices
         self._tile_pix = np.where(is_grid[tiles], -1, tiles)
-        self._rows_buf = np.empty((hc, W), dtype=np.float32)
-        self._full_buf = np.empty((H, W), dtype=np.float32)
+        self._bj1, self._bi1 = self._bj + 1, self._bi + 1
+        self._rows = [np.empty((hc, W), dtype=np.float32) for _ in range(2)]
+        self._images = [np.empty(H * W, dtype=np.float32) for _ in range(4)]
+        self._mask = np.empty(H * W, dtype=bool)
 
     def cast_image(
         self,
@@ -149,22 +152,28 @@ class CoarseGrid:
         inv = np.zeros(cd.shape, dtype=f32)
         np.divide(f32(1.0), cd, out=inv, where=cd > 0, casting="unsafe")
         inv = inv.reshape(hc, wc)
-        rows = np.multiply(inv[:, self._bj], self._wu0, out=self._rows_buf)
-        rows += inv[:, self._bj + 1] * self._wu1
-        full = np.multiply(rows[self._bi], self._wv0[:, None], out=self._full_buf)
-        full += rows[self._bi + 1] * self._wv1[:, None]
-        inv_full = full.ravel()
-        depth = np.zeros(inv_full.shape, dtype=f32)
-        np.divide(f32(1.0), inv_full, out=depth, where=inv_full > 0)
+        rows, rows_tmp = self._rows
+        np.multiply(np.take(inv, self._bj, axis=1, out=rows), self._wu0, out=rows)
+        rows += np.multiply(np.take(inv, self._bj1, axis=1, out=rows_tmp), self._wu1, out=rows_tmp)
+        full, tmp, depth, cos = self._images
+        full2, tmp2 = full.reshape(self.height, self.width), tmp.reshape(self.height, self.width)
+        np.multiply(np.take(rows, self._bi, axis=0, out=full2), self._wv0[:, None], out=full2)
+        full2 += np.multiply(
+            np.take(rows, self._bi1, axis=0, out=tmp2), self._wv1[:, None], out=tmp2
+        )
+        hit = np.greater(full, 0, out=self._mask)
+        depth.fill(0.0)
+        np.divide(f32(1.0), full, out=depth, where=hit)
         # Cosines: |c| (1/z) / |r| per planar cell, c = z (n . r) at its first corner.
         plane = np.abs((cd * np.einsum("ij,ij->i", cn, vec_c)).astype(f32))
-        cos = plane[self._c00]
-        cos *= inv_full
+        np.take(plane, self._c00, out=cos)
+        cos *= full
         cos *= self._rinv
         depth[corners], depth[need] = cd, nd
         cos[corners] = self._cos(cn, vec_c, self._corner_rinv)
         cos[need] = self._cos(nn, vec_n, self._rinv[need])
-        depth[(depth <= 0) | (depth > self.max_range)] = 0.0
+        np.maximum(depth, f32(0.0), out=depth)  # cast misses (-1)
+        np.copyto(depth, f32(0.0), where=np.greater(depth, self.max_range, out=self._mask))
         gid_sets = ((corners, cg), (need, ng))
         return CastImage(depth, cos, corners.size + need.size, cg, self._c00, gid_sets)
 

@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shapegrasp_env.sim.workspace import Workspace
+
 
 @dataclass(frozen=True)
 class NoiseParams:
@@ -101,54 +103,95 @@ def grazing_dropout_probability(p: NoiseParams, theta: np.ndarray) -> np.ndarray
     return np.clip((theta - t0) / (t1 - t0), 0.0, 1.0)
 
 
-def projector_shadow(z: np.ndarray, fx: float, baseline_m: float, side: int) -> np.ndarray:
+def projector_shadow(
+    z: np.ndarray, fx: float, baseline_m: float, side: int, work: Workspace | None = None
+) -> np.ndarray:
     """Mask (H, W) of pixels the projector cannot light; ``z`` is z-depth, 0 = nothing there.
 
     With the projector ``baseline_m`` along +x (``side=+1``), a scene point at column ``u`` is
-    at projector column ``u - f b / z``. The point is occluded from the projector iff some
-    pixel further right in the same row (the epipolar line) maps to a projector column at or
-    left of it, which is a running minimum over the row from the right. Only rows where the
-    projector column fails to increase somewhere (at a finite right-hand value) can hold such a
-    pixel, so the running minimum is taken over those rows only.
+    at projector column ``p(u) = u - f b / z``. The point is occluded from the projector iff
+    some pixel ``u' > u`` in the same row (the epipolar line) has ``p(u') <= p(u)``.
+
+    Such a ``u'`` is at most ``D`` = (largest - smallest disparity in the image) to the right
+    (``u' - u <= d(u') - d(u)``), so the minimum of ``p`` over the next ``D`` pixels decides.
+    It is built by doubling windows over the rows laid end to end, each padded with ``D``
+    (rounded up to a power of 2) missing pixels, in ``log2 D`` contiguous passes; only rows
+    where ``p`` fails to increase somewhere (at a finite right-hand value) can hold a
+    shadowed pixel, and only they are scanned. ``work``: reuse its arrays (the result is one).
     """
+    work = work or Workspace()
     if side < 0:  # mirror the problem so the projector is always to the right
         z = z[:, ::-1]
+    height, width = z.shape
+    n = height * width
+    seen = np.greater(z, 0, out=work.get("seen", z.shape, bool))
+    unseen = np.logical_not(seen, out=work.get("unseen", z.shape, bool))
+    shadow = work.get("shadow", z.shape, bool)
+    shadow[:] = False
+    fb = np.float32(fx * baseline_m)
+    proj = work.get("proj", z.shape)
     with np.errstate(divide="ignore"):
-        disparity = np.float32(fx * baseline_m) / z.astype(np.float32)  # inf where z == 0
-    proj = np.arange(z.shape[1], dtype=np.float32) - disparity
-    proj[z <= 0] = np.inf  # nothing there: occludes nothing
-    shadow = np.zeros(z.shape, dtype=bool)
-    right = proj[:, 1:]
-    rows = np.flatnonzero(((proj[:, :-1] >= right) & (right < np.inf)).any(axis=1))
+        np.divide(fb, z, out=proj)  # disparity, inf where z == 0
+    np.subtract(np.arange(width, dtype=np.float32), proj, out=proj)
+    np.copyto(proj, np.float32(np.inf), where=unseen)  # nothing there: occludes nothing
+    flat = proj.reshape(n)  # rows end to end: contiguous passes
+    drop, finite = work.get("drop", n, bool), work.get("finite", n, bool)
+    np.greater_equal(flat[:-1], flat[1:], out=drop[:-1])
+    drop[:-1] &= np.less(flat[1:], np.inf, out=finite[:-1])
+    drop[width - 1 :: width] = False  # a row's last pixel against the next row's first
+    rows = np.flatnonzero(drop.reshape(height, width).any(axis=1))
     if rows.size:
-        sub = proj[rows]
-        right_min = np.minimum.accumulate(sub[:, ::-1], axis=1)[:, ::-1]
-        shadow[rows, :-1] = (sub[:, :-1] >= right_min[:, 1:]) & (z[rows, :-1] > 0)
+        nearest = work.get("nearest", z.shape)
+        np.copyto(nearest, z)
+        np.copyto(nearest, np.float32(np.inf), where=unseen)
+        reach = math.ceil(float(fb) / float(nearest.min()) - float(fb) / float(z.max())) + 2
+        pad = 1 << max(min(reach, width) - 1, 0).bit_length()  # power of 2 >= reach
+        row_proj = np.take(proj, rows, axis=0, out=work.get("row_proj", z.shape)[: rows.size])
+        size = rows.size * (width + pad)  # <= 3 n: pad < 2 width
+        a, b = work.get("window_a", 3 * n)[:size], work.get("window_b", 3 * n)[:size]
+        window = a.reshape(rows.size, width + pad)
+        window[:, :width] = row_proj
+        window[:, width:] = np.inf
+        b[-pad:] = np.inf
+        s = 1
+        while s < pad:  # a[u] = min(p[u : u + s]), then s doubles; tails stay padding
+            np.minimum(a[:-s], a[s:], out=b[:-s])
+            a, b, s = b, a, 2 * s
+        ahead = a.reshape(rows.size, width + pad)[:, 1:width]  # min(p[u + 1 : u + 1 + pad])
+        shadow[rows, :-1] = (row_proj[:, :-1] >= ahead) & seen[rows, :-1]
     return shadow[:, ::-1] if side < 0 else shadow
 
 
-def edge_band(z: np.ndarray, threshold: float) -> np.ndarray:
-    """Pixels next to a depth discontinuity (jump > ``threshold`` or valid/missing border)."""
-    band = np.zeros(z.shape, dtype=bool)
-    dx = np.abs(z[:, 1:] - z[:, :-1]) > threshold
-    dy = np.abs(z[1:, :] - z[:-1, :]) > threshold
-    band[:, 1:] |= dx
-    band[:, :-1] |= dx
-    band[1:, :] |= dy
-    band[:-1, :] |= dy
+def edge_band(z: np.ndarray, threshold: float, work: Workspace | None = None) -> np.ndarray:
+    """Pixels next to a depth discontinuity (jump > ``threshold`` or valid/missing border).
+    ``work``: reuse its arrays (the result is one)."""
+    work = work or Workspace()
+    band = work.get("band", z.shape, bool)
+    band[:] = False
+    jump = work.get("jump", z.shape)
+    big = work.get("big", z.shape, bool)
+    for later, earlier in (
+        ((slice(None), slice(1, None)), (slice(None), slice(None, -1))),  # along rows
+        ((slice(1, None), slice(None)), (slice(None, -1), slice(None))),  # along columns
+    ):
+        d = np.subtract(z[later], z[earlier], out=jump[earlier])
+        np.abs(d, out=d)
+        m = np.greater(d, threshold, out=big[earlier])
+        band[later] |= m
+        band[earlier] |= m
     return band
 
 
-def standard_normals(rng: np.random.Generator, n: int) -> np.ndarray:
-    """``n`` float32 draws of N(0, 1) (the axial noise's)."""
-    return rng.standard_normal(n, dtype=np.float32)
+def standard_normals(rng: np.random.Generator, n: int, work: Workspace | None = None) -> np.ndarray:
+    """``n`` float32 draws of N(0, 1) (the axial noise's); ``work``: the array to reuse."""
+    out = work.get("normals", n) if work is not None else None
+    return rng.standard_normal(n, dtype=np.float32, out=out)
 
 
 class DepthNoise:
-    """The noise model for one camera and image size, with its work buffers made once.
+    """The noise model for one camera and image size, with its work arrays kept.
 
-    Gives the values of the functions above (same float32 operations in the same order), in
-    preallocated buffers: fresh image-sized temporaries cost more than the arithmetic here.
+    Gives the values of the functions above (same float32 operations in the same order).
     ``apply`` draws, in this order: the lateral offsets (2 normals per edge-band pixel), one
     normal per pixel for the axial noise (``standard_normals``), one uniform per pixel at risk
     of a grazing dropout.
@@ -173,28 +216,27 @@ class DepthNoise:
         if p.disparity_step_px > 0:
             fb = fx * p.native_width / width * baseline_m
             self._levels = np.float32(fb / p.disparity_step_px)
-        n = width * height
-        self._f = [np.empty(n, dtype=np.float32) for _ in range(4)]
-        self._b = [np.empty(n, dtype=bool) for _ in range(2)]
+        self._work = Workspace()
 
     def apply(
         self, z: np.ndarray, cos_incidence: np.ndarray, rng: np.random.Generator
     ) -> np.ndarray:
         """Noisy float32 depth (a new array) from ideal z-depth ``z`` (H, W; 0 = no hit) and
         |cos(incidence)|."""
-        p, height, width = self.params, self.height, self.width
+        p, height, width, work = self.params, self.height, self.width, self._work
         if z.shape != (height, width) or cos_incidence.shape != (height, width):
             raise ValueError(f"images are {z.shape}, this noise model is for {(height, width)}")
-        zf, cf, t1, t2 = self._f
-        valid, keep = self._b
-        np.copyto(zf, z.ravel(), casting="same_kind")
-        np.copyto(cf, cos_incidence.ravel(), casting="same_kind")
+        n = height * width
+        zf, cf = work.get("z", n), work.get("cos", n)
+        np.copyto(zf, z.reshape(n), casting="same_kind")
+        np.copyto(cf, cos_incidence.reshape(n), casting="same_kind")
         z2 = zf.reshape(height, width)
         if p.shadow:
-            z2[projector_shadow(z2, self.fx, self.baseline_m, p.projector_side)] = 0.0
+            shadow = projector_shadow(z2, self.fx, self.baseline_m, p.projector_side, work)
+            np.copyto(z2, np.float32(0.0), where=shadow)
 
         # Lateral noise: edge pixels take the depth of a neighbour drawn from N(0, sigma_L).
-        band = np.flatnonzero(edge_band(z2, p.edge_threshold_m))
+        band = np.flatnonzero(edge_band(z2, p.edge_threshold_m, work))
         if band.size:
             th = np.arccos(np.clip(cf[band], 0.0, 1.0))
             th_ratio = th / (np.float32(math.pi / 2) - np.minimum(th, np.float32(1.5)))
@@ -208,51 +250,52 @@ class DepthNoise:
             zf[band], cf[band] = z_new, c_new
 
         # Axial noise and quantization, dense over the image (cheaper than gathering the valid).
-        np.greater(zf, 0, out=valid)
+        valid = np.greater(zf, 0, out=work.get("valid", n, bool))
         theta = np.arccos(np.minimum(cf, np.float32(1.0), out=cf), out=cf)
-        zs = np.copyto(t2, np.float32(1.0)) or t2
+        zs = work.get("zs", n)
+        zs.fill(1.0)
         np.copyto(zs, zf, where=valid)
-        zn = self._axial_sigma(zs, theta, out=zf, tmp=t1)  # zf is free from here on
-        zn *= standard_normals(rng, zn.size)
+        zn = self._axial_sigma(zs, theta)
+        zn *= standard_normals(rng, n, work)
         zn += zs
         np.maximum(zn, np.float32(1e-3), out=zn)
         if self._levels is not None:  # quantize(): levels / max(rint(levels / z), 1)
-            steps = np.divide(self._levels, zn, out=t1)
+            steps = np.divide(self._levels, zn, out=work.get("steps", n))
             np.rint(steps, out=steps)
             np.maximum(steps, np.float32(1.0), out=steps)
             zq = np.divide(self._levels, steps)
         else:
             zq = zn.copy()
-        np.greater_equal(zq, self.min_range, out=keep)
+        keep = np.greater_equal(zq, self.min_range, out=work.get("keep", n, bool))
         keep &= valid
         keep &= np.less_equal(zq, self.max_range, out=valid)
         # Grazing dropouts: uniform draws only where the dropout probability is not zero.
-        risky = np.flatnonzero(keep & (theta > self._grazing_start))
+        at_risk = np.greater(theta, self._grazing_start, out=work.get("risk", n, bool))
+        risky = np.flatnonzero(np.logical_and(keep, at_risk, out=at_risk))
         if risky.size:
             drop = rng.random(risky.size, dtype=np.float32) < grazing_dropout_probability(
                 p, theta[risky]
             )
             keep[risky[drop]] = False
-        zq[~keep] = 0.0
+        np.copyto(zq, np.float32(0.0), where=np.logical_not(keep, out=keep))
         return zq.reshape(height, width)
 
-    def _axial_sigma(self, z: np.ndarray, theta: np.ndarray, out: np.ndarray, tmp: np.ndarray):
-        """``axial_sigma(p, z, theta)`` into ``out`` (``tmp``: scratch; ``theta`` kept)."""
-        p = self.params
-        ang = np.minimum(theta, np.float32(math.pi / 2 - 1e-3), out=tmp)
-        rest = np.subtract(np.float32(math.pi / 2), ang, out=out)
+    def _axial_sigma(self, z: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """``axial_sigma(p, z, theta)`` in a work array (same operations, same order)."""
+        p, n, work = self.params, z.size, self._work
+        ang = np.minimum(theta, np.float32(math.pi / 2 - 1e-3), out=work.get("ang", n))
+        rest = np.subtract(np.float32(math.pi / 2), ang, out=work.get("rest", n))
         rest *= rest
         ang *= ang
-        rest *= np.sqrt(z)
+        rest *= np.sqrt(z, out=work.get("sigma", n))
         ang /= rest  # theta^2 / (rest^2 sqrt(z))
         ang *= np.float32(p.sigma_angle_m)
-        dz = np.subtract(z, np.float32(p.sigma_quad_z0_m), out=out)
-        sigma = np.multiply(dz, np.float32(p.sigma_quad_m))
+        dz = np.subtract(z, np.float32(p.sigma_quad_z0_m), out=rest)
+        sigma = np.multiply(dz, np.float32(p.sigma_quad_m), out=work.get("sigma", n))
         sigma *= dz
         sigma += np.float32(p.sigma_base_m)
         sigma += ang
-        np.copyto(out, sigma)
-        return out
+        return sigma
 
 
 def apply_noise(

@@ -164,9 +164,9 @@ class DepthSensor:
         image = self._cast(data, np.asarray(world_T_camera, dtype=np.float64))
         shape = (self.config.height, self.config.width)
         return IdealDepth(
-            image.depth.reshape(shape),
+            image.depth.reshape(shape).copy(),
             image.geom_ids().reshape(shape),
-            image.cos_incidence.reshape(shape),
+            image.cos_incidence.reshape(shape).copy(),
             image.rays_cast,
         )
 
