@@ -6,7 +6,8 @@
 - ``sphere``, ``cylinder``, ``box``, ``disk``: one strategy alone; ``centroid``: the baseline;
 - ``random``: a uniformly random filled slot (the chance baseline);
 - ``learned``: a MaskablePPO model loaded from ``model`` (a ``.zip`` path, the CLI's
-  ``--model``; ``model_path=`` is the same argument's older name).
+  ``--model``; ``model_path=`` is the same argument's older name); without one, the selector
+  shipped in ``policies/models/`` (``shipped_model()``), where this checkout has one.
 """
 
 from __future__ import annotations
@@ -28,6 +29,18 @@ from policies.scripted import (
 POLICY_NAMES: tuple[str, ...] = (
     "descriptor", "sphere", "cylinder", "box", "disk", "centroid", "random", "learned",
 )
+SHIPPED_MODEL = Path(__file__).resolve().parent / "models" / "table_selector.zip"
+"""The trained selector ``--policy learned`` uses without ``--model`` (docs/learning.md)."""
+
+
+def shipped_model() -> Path:
+    """The shipped selector's path; FileNotFoundError saying what to do when there is none."""
+    if not SHIPPED_MODEL.is_file():
+        raise FileNotFoundError(
+            f"the learned policy needs a model file: none is shipped at {SHIPPED_MODEL}; "
+            "pass --model PATH.zip (train one with scripts/train.py)"
+        )
+    return SHIPPED_MODEL
 
 
 def make_policy(
@@ -48,7 +61,7 @@ def make_policy(
         raise ValueError(f"unknown policy {name!r}; choose from {', '.join(POLICY_NAMES)}")
     if name == "learned":
         if model_path is None:
-            raise ValueError("the learned policy needs a model file (--model PATH.zip)")
+            model_path = shipped_model()
         from policies.learned import LearnedPolicy  # torch only when needed
 
         return LearnedPolicy.load(env, model_path)
@@ -71,4 +84,5 @@ __all__ = [
     "SlotLayout",
     "ThresholdPolicy",
     "make_policy",
+    "shipped_model",
 ]

@@ -6,6 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+import policies
 from policies import POLICY_NAMES, make_policy
 from policies.base import SlotLayout
 from policies.scripted import (
@@ -113,11 +114,13 @@ def test_random_policy_is_uniform_over_filled_slots() -> None:
     assert a == [int(policy.predict(obs)[0]) for _ in range(20)]
 
 
-def test_bad_names_thresholds_and_shapes_are_rejected(env) -> None:
+def test_bad_names_thresholds_and_shapes_are_rejected(env, monkeypatch, tmp_path) -> None:
     with pytest.raises(ValueError, match="unknown policy"):
         make_policy("grasp_everything", env)
-    with pytest.raises(ValueError, match="needs a model"):
-        make_policy("learned", env)
+    with monkeypatch.context() as patch:  # a checkout without a shipped selector
+        patch.setattr(policies, "SHIPPED_MODEL", tmp_path / "none.zip")
+        with pytest.raises(FileNotFoundError, match="needs a model file.*--model"):
+            make_policy("learned", env)
     with pytest.raises(ValueError, match="threshold"):
         make_policy("descriptor", env, threshold=1.5)
     with pytest.raises(ValueError, match="candidate rows"):
@@ -127,16 +130,18 @@ def test_bad_names_thresholds_and_shapes_are_rejected(env) -> None:
 
 def _untrained_model(env, path):
     sb3_contrib = pytest.importorskip("sb3_contrib")
-    from policies.learned import CandidateObservation
+    from policies.learned import CandidateObservation, with_observation_space
+    from policies.slot_network import SlotSharedPolicy
 
-    model = sb3_contrib.MaskablePPO("MultiInputPolicy", CandidateObservation(env), n_steps=16,
+    model = sb3_contrib.MaskablePPO(SlotSharedPolicy, CandidateObservation(env), n_steps=16,
                                     batch_size=16, seed=0, device="cpu")
+    with_observation_space(model, env.observation_space)  # as train.py saves it
     model.save(str(path))
     return path
 
 
 def test_learned_policy_acts_validly_and_rejects_a_model_of_other_spaces(
-    env, observations, tmp_path
+    env, observations, tmp_path, monkeypatch
 ) -> None:
     path = _untrained_model(env, tmp_path / "model.zip")
     policy = make_policy("learned", env, model=path)  # the CLI's --model
@@ -153,6 +158,8 @@ def test_learned_policy_acts_validly_and_rejects_a_model_of_other_spaces(
     other.close()
     with pytest.raises(FileNotFoundError):
         make_policy("learned", env, model_path=tmp_path / "missing.zip")
+    monkeypatch.setattr(policies, "SHIPPED_MODEL", path)  # without --model: the shipped one
+    assert make_policy("learned", env).model.num_timesteps == policy.model.num_timesteps
 
 
 @pytest.mark.slow
