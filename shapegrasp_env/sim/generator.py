@@ -80,7 +80,9 @@ CLASS_LIMITS = {
     "box": SizeLimits(min_width=(0.03, _WIDE)),
     "round": SizeLimits(min_width=(0.04, _WIDE), max_extent=(0.04, 0.15), aspect=(0.85, 1.0)),
     "thin": SizeLimits(
-        min_width=(0.02, 0.03), max_extent=(0.06, HAND_MAX_EXTENT - _MARGIN), aspect=(0.0, 0.4)
+        min_width=(HAND_MIN_WIDTH, 0.03),
+        max_extent=(0.06, HAND_MAX_EXTENT - _MARGIN),
+        aspect=(0, 0.4),
     ),
     "rod": SizeLimits(
         min_width=(0.025, 0.05), max_extent=(0.1, HAND_MAX_EXTENT - _MARGIN), aspect=(0.08, 0.3)
@@ -88,18 +90,18 @@ CLASS_LIMITS = {
     "blob": SizeLimits(min_width=(0.03, _WIDE)),
     "nonconvex": SizeLimits(min_width=(0.025, _WIDE)),
 }
-assert min(lim.min_width[0] for lim in CLASS_LIMITS.values()) >= HAND_MIN_WIDTH
 
 
 @dataclass(frozen=True)
 class Material:
     """Effective density (kg/m^3: mass over solid volume) and friction ranges of a material.
 
-    Effective densities are those of whole household objects, hollow ones included (an
-    empty bottle is far lighter than solid plastic): foam 20-80 kg/m^3 bulk, a 250 ml can
-    ~830 kg/m^3 full, a cereal box ~200, solid wood 400-850, produce 600-1050, solid plastic
-    900-1400, glazed ceramic 2300 (as a solid piece), stone 2200-2800. Friction: common
-    engineering values against rubber-like pads, dry.
+    Effective densities are those of whole household objects, hollow ones included (an empty
+    bottle is far lighter than solid plastic): a foam ball ~30-150, a cereal box ~200, a full
+    330 ml can ~830, solid wood 400-850, fruit 600-1050, solid plastic 900-1400, glazed
+    ceramic ~2300 as a solid piece (less for hollow ware), stone 2200-2800. Friction is the
+    object's own sliding coefficient (contacts combine it with the hand's, docs/robot.md):
+    dry values of the material, glazed ceramic lowest, rubber and foam highest.
     """
 
     density: tuple[float, float]
@@ -289,6 +291,7 @@ def _thin_class(rng: np.random.Generator) -> tuple[list[GeomSpec], str]:
         return [_g("box", (rng.uniform(0.03, 0.11), rng.uniform(0.03, 0.11), t / 2))], shape
     if shape == "tile":  # an irregular convex polygon
         n = int(rng.integers(3, 9))
+        # A triangle gets three well spread corners (random ones are often a sliver).
         angles = np.sort(rng.uniform(0, 2 * math.pi, n)) if n > 3 else np.arange(3) * 2.1
         radii = rng.uniform(0.04, 0.11) * rng.uniform(0.8, 1.0, n)
         outline = np.column_stack([radii * np.cos(angles), radii * np.sin(angles)])
