@@ -199,7 +199,10 @@ def test_wilson_interval_matches_scipy() -> None:
         wilson(4, 3)
 
 
-def test_bad_arguments_are_reported(tmp_path: Path, capsys) -> None:
+def test_bad_arguments_are_reported(tmp_path: Path, capsys, monkeypatch) -> None:
+    import policies
+
+    monkeypatch.setattr(policies, "SHIPPED_MODEL", tmp_path / "no_model_shipped.zip")
     assert main(["--scenario", "table", "--policy", "learned", "--episodes", "1", "--seed",
                  "0", "--out", str(tmp_path)]) == 2
     assert "--model" in capsys.readouterr().err

@@ -10,7 +10,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from policies import POLICY_NAMES
+from policies import POLICY_NAMES, shipped_model
 from policies.scripted import DEFAULT_THRESHOLD
 from shapegrasp_env.evaluation.backends import BACKENDS, WorkerLost, check_backend
 from shapegrasp_env.evaluation.report import console_table, write_run_outputs
@@ -63,7 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--scenario", required=True, choices=sorted(ENV_IDS))
     p.add_argument("--policy", required=True, choices=POLICY_NAMES)
-    p.add_argument("--model", help="model .zip (policy 'learned')")
+    p.add_argument("--model", help="model .zip of policy 'learned' (default: the selector "
+                   "shipped in policies/models/)")
     src = p.add_mutually_exclusive_group()
     src.add_argument("--objects", help="comma-separated named objects (default: all 38)")
     src.add_argument("--objects-dir", help="every .obj/.stl in DIR is one object (metres)")
@@ -135,13 +136,14 @@ def env_kwargs_from_args(args: argparse.Namespace) -> dict[str, Any]:
 
 def evaluate(args: argparse.Namespace, command: str | None = None) -> dict[str, Any]:
     """Run (or resume) the evaluation the parsed arguments describe; the results dict."""
-    if args.policy == "learned" and not args.model:
-        raise ValueError("--policy learned needs --model PATH.zip")
+    model = args.model
+    if args.policy == "learned" and not model:
+        model = shipped_model()  # the selector the README reports; FileNotFoundError if none
     run = RunSpec(
         scenario=args.scenario,
         policy=args.policy,
         env_kwargs=env_kwargs_from_args(args),
-        model=str(Path(args.model).resolve()) if args.model else None,
+        model=str(Path(model).resolve()) if model else None,
         threshold=args.threshold,
         single_view=args.single_view,
     )
