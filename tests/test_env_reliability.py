@@ -252,3 +252,29 @@ def test_info_camera_gives_the_table_as_a_plane_at_its_height() -> None:
     _, _, _, _, info2 = env.step(next_viewpoint(env))  # a new viewpoint, a new camera pose
     assert info2["camera"]["world_T_camera"] != camera["world_T_camera"]
     env.close()
+
+
+class _RestingScene:
+    """The two things ``_check_on_support`` reads of a scene: its kind and object positions."""
+
+    def __init__(self, kind: str, pos: tuple[float, float, float]) -> None:
+        self.kind, self.object_bodies, self._pos = kind, ["thing"], np.array(pos)
+
+    def object_pos(self, body: str) -> np.ndarray:
+        return self._pos
+
+
+@pytest.mark.parametrize(
+    ("kind", "pos", "says"),
+    [("table", (0.62, 0.15, 0.3995), "thing sank into the table top"),
+     ("table", (0.95, 0.15, 0.43), "thing rolled off the table"),
+     ("clutter", (0.62, 0.15, 0.05), "thing fell off the table top"),
+     ("tripod", (0.70, 0.30, 0.42), "thing fell off the tripod top"),
+     ("tripod", (0.62, 0.15, 0.4998), "thing sank into the tripod top")],
+)
+def test_resting_off_the_support_says_what_happened(kind, pos, says) -> None:
+    from shapegrasp_env.envs.shapegrasp import _check_on_support
+
+    with pytest.raises(SettleError, match=f"^{says}"):
+        _check_on_support(_RestingScene(kind, pos))
+    _check_on_support(_RestingScene(kind, (0.62, 0.15, 0.55)))  # resting on it: no error
