@@ -34,6 +34,11 @@ def square(x: int) -> tuple[int, int]:
     return x * x + int(STATE["offset"]), os.getpid()
 
 
+def slow_square(x: int) -> tuple[int, int]:
+    time.sleep(0.1)
+    return square(x)
+
+
 def report_pid_and_sleep(x: int) -> int:
     """Writes this worker's pid into the marker folder, then sleeps (for kill tests)."""
     Path(str(STATE["marker_dir"]), f"worker_{os.getpid()}").touch()

@@ -48,6 +48,17 @@ def test_a_killed_worker_is_replaced_and_its_item_retried(tmp_path: Path) -> Non
     assert outcomes(pairs) == EXPECTED
 
 
+def test_a_worker_killed_between_items_is_replaced(tmp_path: Path) -> None:
+    """Killed while idle, by someone else: nothing is lost, nothing comes twice."""
+    pairs = map_unordered(fh.init, (10,), fh.slow_square, ITEMS, workers=2,
+                          in_flight_per_worker=1)
+    first, (value, pid) = next(pairs)
+    os.kill(pid, signal.SIGKILL)
+    assert fh.wait_until(lambda: not fh.alive(pid), 5)
+    got = outcomes([(first, (value, pid)), *pairs])
+    assert got == EXPECTED
+
+
 def test_an_item_that_kills_every_worker_becomes_a_failure(tmp_path: Path) -> None:
     (tmp_path / "always").touch()
     (tmp_path / "killed_once").touch()

@@ -237,8 +237,11 @@ def _process_map(init, init_args, job, items, workers, per_worker, retries, tear
                 pool.append(_ProcessWorker(ctx, init, init_args, job, teardown))
             for w in pool:
                 while w.ready and pending and len(w.in_flight) < per_worker:
-                    key = pending.popleft()
-                    w.conn.send((key, items[key]))
+                    try:
+                        w.conn.send((key := pending.popleft(), items[key]))
+                    except OSError:  # it just died: its sentinel wakes the wait below
+                        pending.appendleft(key)
+                        break
                     w.in_flight.append(key)
             waitables = {w.conn: w for w in pool} | {w.proc.sentinel: w for w in pool}
             woke = {waitables[x] for x in connection.wait(list(waitables))}
