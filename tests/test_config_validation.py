@@ -99,6 +99,17 @@ def test_direct_construction_is_checked_too() -> None:
     base = scenario_config("table")
     with pytest.raises(ConfigError, match="sensor_hz: must be > 0"):
         replace(base, {"sensor_hz": -5.0})
+    from shapegrasp_env.sim.arm import ArmConfig
+    from shapegrasp_env.sim.hand import HandConfig
+
+    with pytest.raises(ConfigError, match="baseline_m: must be a finite number"):
+        SensorConfig(baseline_m=NAN)
+    with pytest.raises(ConfigError, match="stall_margin: must be a finite number"):
+        HandConfig(stall_margin=NAN)
+    with pytest.raises(ConfigError, match=r"max_joint_speed\[1\]: must be a finite number"):
+        ArmConfig(max_joint_speed=(1.5, NAN, 1.5, 3.0, 3.0, 3.0))
+    with pytest.raises(ConfigError, match="tripod_adhesion: must be >= 0"):
+        SceneConfig(tripod_adhesion=-1.0)
 
 
 def test_defaults_and_presets_pass_the_checks() -> None:

@@ -21,6 +21,7 @@ from typing import Protocol
 import mujoco
 import numpy as np
 
+from shapegrasp_env.config import NON_NEGATIVE, check_fields
 from shapegrasp_env.sim import physics
 
 
@@ -45,6 +46,7 @@ class ArmConfig:
     settle_timeout_s: float = 1.0
 
     def __post_init__(self) -> None:
+        check_fields(self, default=NON_NEGATIVE)  # finite numbers (shapegrasp_env/config.py)
         if len(self.max_joint_speed) != 6 or min(self.max_joint_speed) <= 0:
             raise ValueError(f"ArmConfig.max_joint_speed must be 6 positive numbers, got "
                              f"{self.max_joint_speed}")

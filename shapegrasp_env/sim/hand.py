@@ -28,6 +28,8 @@ from typing import Literal
 import mujoco
 import numpy as np
 
+from shapegrasp_env.config import NON_NEGATIVE, check_fields
+
 Preshape = Literal["spherical", "cylindrical"]
 FINGERS = ("f1", "f2", "f3")
 
@@ -67,6 +69,7 @@ class HandConfig:
     close_timeout_s: float = 2.5
 
     def __post_init__(self) -> None:
+        check_fields(self, default=NON_NEGATIVE)  # finite numbers (shapegrasp_env/config.py)
         for name in ("breakaway_torque", "close_speed", "outer_speed", "coupling",
                      "spread_time_s", "close_timeout_s"):
             value = getattr(self, name)

@@ -17,6 +17,7 @@ from typing import Literal
 import mujoco
 import numpy as np
 
+from shapegrasp_env.config import NON_NEGATIVE, check_fields
 from shapegrasp_env.sim.hand import HandConfig
 from shapegrasp_env.sim.object_spec import ObjectSpec, add_object
 
@@ -69,6 +70,7 @@ class SceneConfig:
     hand: HandConfig = field(default_factory=HandConfig)
 
     def __post_init__(self) -> None:
+        check_fields(self, default=NON_NEGATIVE)  # finite numbers (shapegrasp_env/config.py)
         if not (0 < self.timestep <= 0.01):
             raise ValueError(f"SceneConfig.timestep must be in (0, 0.01], got {self.timestep}")
         if not (self.hand_friction > 0 and math.isfinite(self.hand_friction)):

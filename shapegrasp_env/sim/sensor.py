@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from shapegrasp_env.config import NON_NEGATIVE, check_fields
 from shapegrasp_env.perception.camera import CameraIntrinsics
 from shapegrasp_env.sim.camera_frames import camera_pose_opencv
 from shapegrasp_env.sim.coarse_grid import CoarseGrid
@@ -46,6 +47,7 @@ class SensorConfig:
     exclude_camera_body: bool = True  # do not see the housing the camera sits in
 
     def __post_init__(self) -> None:
+        check_fields(self, default=NON_NEGATIVE)  # finite numbers (shapegrasp_env/config.py)
         if self.width < 2 or self.height < 2:
             raise ValueError(f"sensor size must be at least 2x2, got {self.width}x{self.height}")
         for name in ("fov_x_deg", "fov_y_deg"):
