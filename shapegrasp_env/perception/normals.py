@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shapegrasp_env.perception import jit
 from shapegrasp_env.perception.camera import CameraIntrinsics
 from shapegrasp_env.perception.vec import cross
 
@@ -171,6 +172,8 @@ def estimate_surface(points: np.ndarray, valid: np.ndarray, window_px: int,
     # centre coordinates on a coarse mean: keeps E[xx] - E[x]^2 well conditioned in float32
     sub = points[::8, ::8][valid[::8, ::8]]
     ref = sub.mean(axis=0) if len(sub) else np.zeros(3, np.float32)
+    if jit.ENABLED:  # the same values, compiled (see perception.jit)
+        return _estimate_surface_jit(points, valid, ref, window_px, min_valid_fraction)
     # box means of the channels weight, x, y, z, xx, xy, xz, yy, yz, zz (in that order),
     # each channel written straight into the zero-padded buffer the box sums read
     weight = valid.astype(np.float32)
@@ -232,3 +235,21 @@ def estimate_surface(points: np.ndarray, valid: np.ndarray, window_px: int,
     has, curvature, normal = has.reshape(h, w), curvature.reshape(h, w), normal.reshape(h, w, 3)
     return SurfaceImage(points=points, valid=valid, normals=normal, curvature=curvature,
                         has_normal=has)
+
+
+def _estimate_surface_jit(points: np.ndarray, valid: np.ndarray, ref: np.ndarray,
+                          window_px: int, min_valid_fraction: float) -> SurfaceImage:
+    """``estimate_surface`` by the compiled kernels: the same operations in the same order."""
+    h, w = valid.shape
+    k = window_px // 2
+    points = np.ascontiguousarray(points, dtype=np.float32)
+    valid = np.ascontiguousarray(valid, dtype=bool)
+    ch = jit.surface_moments(points, valid, np.asarray(ref, np.float32), window_px)
+    has = np.zeros(h * w, dtype=bool)
+    curvature = np.full(h * w, np.inf, dtype=np.float32)
+    normal = np.zeros((h * w, 3), dtype=np.float32)
+    # numpy compares a float32 array with a Python float in float32
+    jit.surface_normals(ch.reshape(10, -1), points.reshape(-1, 3), valid.reshape(-1), h, w, k,
+                        np.float32(min_valid_fraction), has, curvature, normal)
+    return SurfaceImage(points=points, valid=valid, normals=normal.reshape(h, w, 3),
+                        curvature=curvature.reshape(h, w), has_normal=has.reshape(h, w))

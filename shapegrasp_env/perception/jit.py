@@ -1,0 +1,258 @@
+"""Optional compiled kernels (numba) for the per-pixel perception stages.
+
+Each kernel computes exactly what the numpy code it replaces computes, operation for
+operation in the same order and precision (float32 where the numpy code is float32; numba
+does not reassociate or fuse floating-point operations unless asked), so the detections are
+identical with and without numba; ``tests/test_perception_jit.py`` checks that. Kernels are
+compiled on first use and cached on disk (``cache=True``: the next process loads them in
+well under a second). Without numba (``pip install numba``, or the ``fast`` extra) or with
+``SHAPEGRASP_JIT=0`` in the environment the numpy code runs.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+try:  # optional dependency
+    import numba
+except ImportError:  # pragma: no cover - depends on the installation
+    numba = None
+
+AVAILABLE = numba is not None
+# read by the callers at every call, so tests can switch between the two paths
+ENABLED = AVAILABLE and os.environ.get("SHAPEGRASP_JIT", "1") != "0"
+
+
+def _compile(fn):
+    """``numba.njit(cache=True)`` when numba is installed, else the plain function (never
+    called then: the callers take the numpy path)."""
+    return numba.njit(cache=True, nogil=True)(fn) if AVAILABLE else fn
+
+
+@_compile
+def _window_levels(src, n, axis):
+    """Doubling sums of a 2-D float32 array along ``axis`` (0: down the columns, 1: along
+    the rows): level l holds the sums of 2**l consecutive entries, each from level l - 1 by
+    one add (``normals._window_sums``). Returns the levels as a list."""
+    levels = [src]
+    width = 1
+    while width * 2 <= n:
+        b = levels[-1]
+        rows, cols = b.shape
+        if axis == 0:
+            out = np.empty((rows - width, cols), np.float32)
+            for r in range(rows - width):
+                for c in range(cols):
+                    out[r, c] = b[r, c] + b[r + width, c]
+        else:
+            out = np.empty((rows, cols - width), np.float32)
+            for r in range(rows):
+                for c in range(cols - width):
+                    out[r, c] = b[r, c] + b[r, c + width]
+        levels.append(out)
+        width *= 2
+    return levels
+
+
+@_compile
+def _window_sums_2d(src, n, axis, length):
+    """``normals._window_sums`` of every row (``axis`` 1) or column (``axis`` 0) of ``src``:
+    the first ``length`` window sums, combined from the doubling levels in the same order
+    (highest set bit of ``n`` first, then ``+=`` the others)."""
+    levels = _window_levels(src, n, axis)
+    rows, cols = src.shape
+    if axis == 0:
+        out = np.empty((length, cols), np.float32)
+    else:
+        out = np.empty((rows, length), np.float32)
+    first = True
+    offset = 0
+    for level in range(len(levels) - 1, -1, -1):
+        if n & (1 << level):
+            b = levels[level]
+            if axis == 0:
+                for r in range(length):
+                    for c in range(cols):
+                        v = b[r + offset, c]
+                        out[r, c] = v if first else out[r, c] + v
+            else:
+                for r in range(rows):
+                    for c in range(length):
+                        v = b[r, c + offset]
+                        out[r, c] = v if first else out[r, c] + v
+            first = False
+            offset += 1 << level
+    return out
+
+
+@_compile
+def box_mean_padded(padded, window_px, out):
+    """``normals._padded_box_mean``: ``out`` (H, W) = box means of the zero-padded image."""
+    h, w = out.shape
+    down = _window_sums_2d(padded, window_px, 0, h)
+    box = _window_sums_2d(down, window_px, 1, w)
+    scale = np.float32(1.0 / (window_px * window_px))
+    for r in range(h):
+        for c in range(w):
+            out[r, c] = box[r, c] * scale
+
+
+@_compile
+def surface_moments(points, valid, ref, window_px):
+    """The ten box-mean channels of ``normals.estimate_surface``: weight, centred x, y, z
+    and the products xx, xy, xz, yy, yz, zz, each (H, W) float32."""
+    h, w = valid.shape
+    k = window_px // 2
+    centred = np.empty((3, h, w), np.float32)
+    padded = np.zeros((h + 2 * k, w + 2 * k), np.float32)
+    ch = np.empty((10, h, w), np.float32)
+    for r in range(h):
+        for c in range(w):
+            wt = np.float32(1.0) if valid[r, c] else np.float32(0.0)
+            padded[k + r, k + c] = wt
+            for i in range(3):
+                centred[i, r, c] = (points[r, c, i] - ref[i]) * wt
+    box_mean_padded(padded, window_px, ch[0])
+    for i in range(3):
+        padded[k:k + h, k:k + w] = centred[i]
+        box_mean_padded(padded, window_px, ch[1 + i])
+    pairs = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+    for c in range(6):
+        i, j = pairs[c]
+        for r in range(h):
+            for x in range(w):
+                padded[k + r, k + x] = centred[i, r, x] * centred[j, r, x]
+        box_mean_padded(padded, window_px, ch[4 + c])
+    return ch
+
+
+@_compile
+def surface_normals(flat, points, valid, h, w, k, min_valid_fraction, has, curvature, normal):
+    """The per-pixel stage of ``normals.estimate_surface`` on the flat (10, H * W) channels:
+    fills ``has`` (H * W,), ``curvature`` (H * W,) and ``normal`` (H * W, 3) on the rows
+    ``k .. H - k`` (the caller initialises the others)."""
+    n_px = h * w
+    one = np.float32(1.0)
+    zero = np.float32(0.0)
+    two = np.float32(2.0)
+    tiny = np.float32(1e-12)
+    inv_full = np.empty(n_px, np.float32)
+    m = np.empty((3, n_px), np.float32)
+    for p in range(n_px):
+        s = flat[0, p]
+        inv_full[p] = one / (s if s > 0 else one)
+        for i in range(3):
+            m[i, p] = flat[1 + i, p] * inv_full[p]
+    for p in range(k * w, (h - k) * w):
+        col = p % w
+        tu0 = m[0, p + k] - m[0, p - k]
+        tu1 = m[1, p + k] - m[1, p - k]
+        tu2 = m[2, p + k] - m[2, p - k]
+        tv0 = m[0, p + k * w] - m[0, p - k * w]
+        tv1 = m[1, p + k * w] - m[1, p - k * w]
+        tv2 = m[2, p + k * w] - m[2, p - k * w]
+        nx = tu1 * tv2 - tu2 * tv1
+        ny = tu2 * tv0 - tu0 * tv2
+        nz = tu0 * tv1 - tu1 * tv0
+        nrm = np.sqrt(nx * nx + ny * ny + nz * nz)
+        facing = nx * points[p, 0] + ny * points[p, 1] + nz * points[p, 2]
+        sign = -one if facing > 0 else one
+        scale = sign / (nrm if nrm > 0 else one)
+        nx, ny, nz = nx * scale, ny * scale, nz * scale
+        inv = inv_full[p]
+        m0, m1, m2 = m[0, p], m[1, p], m[2, p]
+        v00 = flat[4, p] * inv - m0 * m0
+        v01 = flat[5, p] * inv - m0 * m1
+        v02 = flat[6, p] * inv - m0 * m2
+        v11 = flat[7, p] * inv - m1 * m1
+        v12 = flat[8, p] * inv - m1 * m2
+        v22 = flat[9, p] * inv - m2 * m2
+        trace = v00 + v11 + v22
+        along = (nx * nx * v00 + ny * ny * v11 + nz * nz * v22
+                 + two * (nx * ny * v01 + nx * nz * v02 + ny * nz * v12))
+        ok = (valid[p] and flat[0, p] >= min_valid_fraction and trace > tiny and nrm > 0
+              and k <= col < w - k)
+        has[p] = ok
+        # np.maximum(along, 0.0) keeps a -0.0 (it returns its first argument unless less)
+        curvature[p] = (along if along >= zero else zero) / trace if ok else np.float32(np.inf)
+        f = one if ok else zero
+        normal[p, 0] = nx * f
+        normal[p, 1] = ny * f
+        normal[p, 2] = nz * f
+
+
+@_compile
+def segment_labels(z, normals, has_normal, curvature, t_curvature, t_depth, cos_t,
+                   depth_floor, h, w):
+    """``segmentation._component_labels`` of one threshold set from the surface (flat
+    (H * W,) arrays; ``normals`` (H * W, 3); thresholds as float32, as numpy compares them):
+    the eroded node mask, the pair predicate, and the 4-connected components of the pixel
+    pair graph, numbered 1, 2, ... in raster order of their first pixel (as
+    ``scipy.ndimage.label`` numbers them on the (2H, 2W) grid); 0 for pixels in none.
+    Union-find; a root is always its component's smallest pixel."""
+    n = h * w
+    mask = np.empty(n, np.bool_)
+    for p in range(n):
+        mask[p] = has_normal[p] and curvature[p] < t_curvature
+    vert = np.empty(n, np.bool_)  # _erode's vertical pass (outside the image counts as set)
+    for p in range(n):
+        vert[p] = mask[p] and (p < w or mask[p - w]) and (p >= n - w or mask[p + w])
+    node = np.empty(n, np.bool_)
+    for r in range(h):
+        row = r * w
+        for c in range(w):
+            p = row + c
+            node[p] = vert[p] and (c == 0 or vert[p - 1]) and (c == w - 1 or vert[p + 1])
+    parent = np.arange(n)
+    for r in range(h):
+        row = r * w
+        for c in range(w):
+            p = row + c
+            if not node[p]:
+                continue
+            zf = z[p] if z[p] > depth_floor else depth_floor  # np.maximum(z, floor)
+            t_z = t_depth * (zf * zf)
+            if c < w - 1 and node[p + 1]:
+                q = p + 1
+                cos = (normals[p, 0] * normals[q, 0] + normals[p, 1] * normals[q, 1]
+                       + normals[p, 2] * normals[q, 2])
+                if abs(z[p] - z[q]) < t_z and cos > cos_t:
+                    _union(parent, p, q)
+            if r < h - 1 and node[p + w]:
+                q = p + w
+                cos = (normals[p, 0] * normals[q, 0] + normals[p, 1] * normals[q, 1]
+                       + normals[p, 2] * normals[q, 2])
+                if abs(z[p] - z[q]) < t_z and cos > cos_t:
+                    _union(parent, p, q)
+    labels = np.zeros(n, np.intp)
+    count = 0
+    for p in range(n):
+        if not node[p]:
+            continue
+        root = _find(parent, p)
+        if root == p:
+            count += 1
+            labels[p] = count
+        else:
+            labels[p] = labels[root]
+    return labels
+
+
+@_compile
+def _find(parent, p):
+    while parent[p] != p:
+        parent[p] = parent[parent[p]]
+        p = parent[p]
+    return p
+
+
+@_compile
+def _union(parent, a, b):
+    """Joins the sets of ``a`` and ``b``; the smaller root stays the root."""
+    ra, rb = _find(parent, a), _find(parent, b)
+    if ra < rb:
+        parent[rb] = ra
+    elif rb < ra:
+        parent[ra] = rb

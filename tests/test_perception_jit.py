@@ -1,0 +1,79 @@
+"""The compiled perception kernels (perception.jit) give bit-identical results to numpy."""
+
+import numpy as np
+import pytest
+
+from shapegrasp_env.perception import CameraIntrinsics, PerceptionConfig, PerceptionPipeline, jit
+from shapegrasp_env.perception.normals import estimate_surface, point_image
+from shapegrasp_env.perception.segmentation import segment_soup
+from shapegrasp_env.perception.synthetic import (
+    camera_on_sphere,
+    render_depth,
+    several_objects_scene,
+)
+
+pytestmark = pytest.mark.skipif(not jit.AVAILABLE, reason="numba is not installed")
+
+
+@pytest.fixture(params=[(160, 120, 0.7, 30), (320, 240, 0.9, 250)], ids=["160", "320"])
+def frame(request):
+    w, h, dist, azimuth = request.param
+    intrinsics = CameraIntrinsics.from_fov(w, h, 58.0, 45.0)
+    T = camera_on_sphere((0.0, 0.0, 0.05), dist, 45.0, azimuth)
+    depth = render_depth(several_objects_scene(), intrinsics, T, np.random.default_rng(w))
+    return depth, intrinsics, T
+
+
+def _both(monkeypatch, fn):
+    """``fn()`` with the numpy code, then with the kernels."""
+    monkeypatch.setattr(jit, "ENABLED", False)
+    a = fn()
+    monkeypatch.setattr(jit, "ENABLED", True)
+    return a, fn()
+
+
+def _identical(a: np.ndarray, b: np.ndarray) -> bool:
+    """Same values, same signs of zero, same dtype."""
+    return (a.dtype == b.dtype and np.array_equal(a, b)
+            and (a.dtype == bool or np.array_equal(np.signbit(a), np.signbit(b))))
+
+
+@pytest.mark.parametrize("window", [3, 7, 9])
+def test_surface_is_bit_identical(monkeypatch, frame, window):
+    depth, intrinsics, _ = frame
+    points, valid = point_image(depth, intrinsics, 0.2, 3.0)
+    valid[40:44, 10:60] = False  # a dropout band: windows with missing readings
+    points[~valid] = 0.0
+    a, b = _both(monkeypatch, lambda: estimate_surface(points, valid, window, 0.5))
+    assert a.has_normal.sum() > 0.5 * valid.size
+    for name in ("normals", "curvature", "has_normal"):
+        assert _identical(getattr(a, name), getattr(b, name)), name
+
+
+def test_segments_are_identical(monkeypatch, frame):
+    depth, intrinsics, _ = frame
+    cfg = PerceptionConfig()
+    points, valid = point_image(depth, intrinsics, cfg.min_depth, cfg.max_depth)
+    surface = estimate_surface(points, valid, 7, 0.5)
+    a, b = _both(monkeypatch, lambda: segment_soup(surface, cfg.segmentation.threshold_sets, 30))
+    assert len(a) >= 4
+    assert [(s.threshold_set, s.segment_id) for s in a] == [
+        (s.threshold_set, s.segment_id) for s in b]
+    assert all(np.array_equal(s.pixels, t.pixels) for s, t in zip(a, b, strict=True))
+
+
+def test_detections_are_identical(monkeypatch, frame):
+    depth, intrinsics, T = frame
+    pipe = PerceptionPipeline()
+    a, b = _both(monkeypatch, lambda: pipe.detect(depth, intrinsics, T))
+    assert len(a.pregrasps) > 0
+    assert len(a.pregrasps) == len(b.pregrasps)
+    for p, q in zip(a.pregrasps, b.pregrasps, strict=True):
+        assert (p.strategy, p.score, p.collisions) == (q.strategy, q.score, q.collisions)
+        assert np.array_equal(p.pose, q.pose)
+
+
+def test_kernel_cache_is_on():
+    """Compiled once, loaded from disk by later processes (``cache=True``)."""
+    for kernel in (jit.surface_moments, jit.surface_normals, jit.segment_labels):
+        assert kernel._cache.__class__.__name__ != "NullCache", kernel
