@@ -219,17 +219,27 @@ class DepthNoise:
         self._work = Workspace()
 
     def apply(
-        self, z: np.ndarray, cos_incidence: np.ndarray, rng: np.random.Generator
+        self,
+        z: np.ndarray,
+        cos_incidence: np.ndarray,
+        rng: np.random.Generator,
+        overwrite: bool = False,
     ) -> np.ndarray:
         """Noisy float32 depth (a new array) from ideal z-depth ``z`` (H, W; 0 = no hit) and
-        |cos(incidence)|."""
+        |cos(incidence)|. ``overwrite``: work in the two inputs (C-contiguous float32), which
+        are then garbage, instead of in copies."""
         p, height, width, work = self.params, self.height, self.width, self._work
         if z.shape != (height, width) or cos_incidence.shape != (height, width):
             raise ValueError(f"images are {z.shape}, this noise model is for {(height, width)}")
         n = height * width
-        zf, cf = work.get("z", n), work.get("cos", n)
-        np.copyto(zf, z.reshape(n), casting="same_kind")
-        np.copyto(cf, cos_incidence.reshape(n), casting="same_kind")
+        if overwrite and all(
+            a.dtype == np.float32 and a.flags.c_contiguous for a in (z, cos_incidence)
+        ):
+            zf, cf = z.reshape(n), cos_incidence.reshape(n)
+        else:
+            zf, cf = work.get("z", n), work.get("cos", n)
+            np.copyto(zf, z.reshape(n), casting="same_kind")
+            np.copyto(cf, cos_incidence.reshape(n), casting="same_kind")
         z2 = zf.reshape(height, width)
         if p.shadow:
             shadow = projector_shadow(z2, self.fx, self.baseline_m, p.projector_side, work)

@@ -15,6 +15,7 @@ second): nothing builds a vertices x faces table.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import mujoco
@@ -161,6 +162,33 @@ def mesh_shape(vertices: np.ndarray, faces: np.ndarray, hull: HullGraph | None) 
 
 
 @dataclass(frozen=True)
+class RayCall:
+    """One ``mj_multiRay`` call as the sensor made it (``RayModel.log``), to replay it bare."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    origin: np.ndarray
+    directions: np.ndarray  # (n, 3)
+    geomgroup: np.ndarray
+    exclude_body: int
+    cutoff: float
+    geom_groups: np.ndarray  # the model's geom_group at the call (the view culling)
+
+    def replay(self) -> float:
+        """Cast the same rays again with nothing around the call; its thread CPU seconds."""
+        self.model.geom_group[:] = self.geom_groups
+        n = len(self.directions)
+        g, d, nrm = np.empty(n, dtype=np.int32), np.empty(n), np.empty(3 * n)
+        vec = self.directions.ravel()
+        c0 = time.thread_time()
+        mujoco.mj_multiRay(
+            self.model, self.data, self.origin, vec, self.geomgroup, 1, self.exclude_body,
+            g, d, nrm, n, self.cutoff,
+        )  # fmt: skip
+        return time.thread_time() - c0
+
+
+@dataclass(frozen=True)
 class FrameView:
     """What the rays of one frame may see (from ``RayModel.view``).
 
@@ -230,6 +258,7 @@ class RayModel:
         self._cand_slow = self._slow[self._candidates]
         self._cand_mesh = gt[self._candidates] == int(T.mjGEOM_MESH)
         self._groups = np.ones(self._ray_model.ngeom, dtype=np.int32)
+        self.log: list[RayCall] | None = None  # a list: every cast is appended (benchmarks)
 
     def _mesh_arrays(self, mesh_id: int) -> tuple[np.ndarray, np.ndarray]:
         m = self.model
@@ -342,12 +371,23 @@ class RayModel:
         groups[:] = 1
         groups[self._planes] = 0
         near = (z > 0).any(1) & ~valid.any(1)  # within the clip distance: keep, conservatively
-        vis = self._ray_index[geoms[on_image | near]]
+        # ... unless all 8 corners are beyond one side plane of the pixel rays' frustum
+        # (u = -0.5 or W - 0.5, v likewise): e.g. the finger knuckles beside the lens.
+        x, y = cam[..., 0], cam[..., 1]
+        beyond = (
+            ((k.fx * x + (k.cx + 0.5) * z) < 0).all(1)
+            | (((width - 0.5 - k.cx) * z - k.fx * x) < 0).all(1)
+            | ((k.fy * y + (k.cy + 0.5) * z) < 0).all(1)
+            | (((height - 0.5 - k.cy) * z - k.fy * y) < 0).all(1)
+        )
+        in_view = (on_image | near) & ~beyond
+        near &= ~beyond
+        vis = self._ray_index[geoms[in_view]]
         groups[vis[vis >= 0]] = 0
         # Meshes go to group 2, which only rays inside their silhouettes see: MuJoCo's angular
         # culling fails for objects near the viewing direction's pole (top views), and every
         # ray would test every triangle.
-        mesh_vis = self._ray_index[geoms[(on_image | near) & self._cand_mesh]]
+        mesh_vis = self._ray_index[geoms[in_view & self._cand_mesh]]
         groups[mesh_vis[mesh_vis >= 0]] = 2
         self._ray_model.geom_group[:] = groups
         mesh_mask = self._silhouette_mask(data, p, R, meshes)
@@ -435,9 +475,9 @@ class RayModel:
                 np.empty(idx.size, dtype=np.int32),
                 np.empty((idx.size, 3)),
             )
-            mujoco.mj_multiRay(
-                self.model, data, p, np.ascontiguousarray(vec[idx]).ravel(), self.geomgroup, 1,
-                self.exclude_body, g2, d2, n2.ravel(), idx.size, cutoff,
+            self._multi_ray(
+                self.model, data, p, np.ascontiguousarray(vec[idx]), self.geomgroup,
+                self.exclude_body, g2, d2, n2, cutoff,
             )  # fmt: skip
             d[idx], g[idx], nrm[idx] = d2, g2, n2
             fast = np.flatnonzero(~slow)
@@ -468,7 +508,13 @@ class RayModel:
         return d, self._scene_id[g + 1], nrm
 
     def _ray(self, p, vec, groups, g, d, nrm, cutoff) -> None:
+        self._multi_ray(self._ray_model, self._ray_data, p, vec, groups, -1, g, d, nrm, cutoff)
+
+    def _multi_ray(self, model, data, p, vec, groups, exclude, g, d, nrm, cutoff) -> None:
+        """The one place rays are cast (static geoms included: ``flg_static=1``)."""
+        if self.log is not None:
+            self.log.append(RayCall(model, data, p.copy(), vec.copy(), groups.copy(), exclude,
+                                    cutoff, model.geom_group.copy()))  # fmt: skip
         mujoco.mj_multiRay(
-            self._ray_model, self._ray_data, p, vec.ravel(), groups, 1, -1,
-            g, d, nrm.ravel(), vec.shape[0], cutoff,
-        )  # fmt: skip
+            model, data, p, vec.ravel(), groups, 1, exclude, g, d, nrm.ravel(), vec.shape[0], cutoff
+        )

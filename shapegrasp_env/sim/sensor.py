@@ -143,7 +143,8 @@ class DepthSensor:
         shape = (cfg.height, cfg.width)
         d = image.depth.reshape(shape)
         if cfg.noise:
-            depth = self.noise.apply(d, image.cos_incidence.reshape(shape), rng)
+            cos = image.cos_incidence.reshape(shape)
+            depth = self.noise.apply(d, cos, rng, overwrite=True)  # scratch images
         else:
             depth = np.where((d >= cfg.min_range) & (d <= cfg.max_range), d, np.float32(0.0))
         return DepthFrame(depth=depth, intrinsics=self.intrinsics, world_T_camera=pose)
