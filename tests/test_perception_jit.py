@@ -77,3 +77,36 @@ def test_kernel_cache_is_on():
     """Compiled once, loaded from disk by later processes (``cache=True``)."""
     for kernel in (jit.surface_moments, jit.surface_normals, jit.segment_labels):
         assert kernel._cache.__class__.__name__ != "NullCache", kernel
+
+
+def test_ransac_fits_are_identical(monkeypatch, frame):
+    """Batched sphere, cylinder and plane RANSAC (inliers counted compiled) on the segments
+    of a frame: the same winners, refinements and generator state."""
+    from shapegrasp_env.perception.fitting import fit_cylinders, fit_planes, fit_spheres
+
+    depth, intrinsics, _ = frame
+    cfg = PerceptionConfig()
+    points, valid = point_image(depth, intrinsics, cfg.min_depth, cfg.max_depth)
+    surface = estimate_surface(points, valid, 7, 0.5)
+    segments = segment_soup(surface, cfg.segmentation.threshold_sets, 30)
+    rng = np.random.default_rng(3)
+    idx = np.stack([s.pixels[rng.integers(0, len(s.pixels), 200)] for s in segments])
+    P = surface.points.reshape(-1, 3)[idx].astype(float)
+    N = surface.normals.reshape(-1, 3)[idx].astype(float)
+    cos_t = float(np.cos(np.radians(30.0)))
+
+    def fits():
+        g = np.random.default_rng(11)
+        out = [fit_planes(P, N, g, 40, 0.005, cos_t),
+               fit_spheres(P, N, g, 60, 0.005, cos_t, 0.02, 0.1),
+               fit_cylinders(P, N, g, 60, 0.005, cos_t, 0.02, 0.1)]
+        return out, g.bit_generator.state["state"]["state"]
+
+    (a, state_a), (b, state_b) = _both(monkeypatch, fits)
+    assert state_a == state_b
+    assert any(f.ok.any() for f in a)
+    for fa, fb in zip(a, b, strict=True):
+        for name in ("inliers", "inlier_ratio", "cost", "ok"):
+            assert np.array_equal(getattr(fa, name), getattr(fb, name)), name
+        for k in fa.params:
+            assert np.array_equal(fa.params[k], fb.params[k]), k

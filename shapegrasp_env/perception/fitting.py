@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shapegrasp_env.perception import jit
 from shapegrasp_env.perception.vec import cross
 
 _EPS = 1e-12
@@ -93,9 +94,31 @@ def _best_valid(residuals, P, N, valid: np.ndarray, tau: float, cos_t: float,
     (S, M) components; ``params``: (S, K, ...) per hypothesis), scoring only the valid
     ones, each against the points of its segment."""
     seg = np.nonzero(valid)[0]
+    if jit.ENABLED:  # count the inliers compiled; then the winners' masks as below
+        return _best_valid_jit(residuals, P, N, valid, seg, tau, cos_t, *params)
     res, cos_n = residuals(tuple(p[seg] for p in P), tuple(n[seg] for n in N),
                            *(q[valid] for q in params))
     return _pick_valid(valid, _inliers(res, cos_n, tau, cos_t))
+
+
+def _best_valid_jit(residuals, P, N, valid: np.ndarray, seg: np.ndarray, tau: float,
+                    cos_t: float, *params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``_best_valid`` with the inliers of the valid hypotheses counted by a compiled kernel
+    (the same residuals); only each segment's winner gets its mask computed here."""
+    S, K = valid.shape
+    kernel = (jit.sphere_inlier_counts if residuals is _sphere_residuals
+              else jit.cylinder_inlier_counts)
+    counts = np.full((S, K), -1, dtype=np.intp)
+    counts[valid] = kernel(*P, *N, seg, *(np.ascontiguousarray(q[valid]) for q in params),
+                           tau, cos_t, _EPS)
+    best = np.argmax(counts, axis=1)
+    won = np.flatnonzero(valid[np.arange(S), best])
+    mask = np.zeros((S, P[0].shape[1]), dtype=bool)
+    if len(won):
+        res, cos_n = residuals(tuple(p[won] for p in P), tuple(n[won] for n in N),
+                               *(q[won, best[won]] for q in params))
+        mask[won] = _inliers(res, cos_n, tau, cos_t)
+    return best, mask
 
 
 def _sample_pairs(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iterations: int):
@@ -271,14 +294,24 @@ def fit_planes(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iteration
     i = rng.integers(0, M, size=(S, iterations))
     p0, n0 = P[rows, i], N[rows, i]
     (px, py, pz), (nx, ny, nz) = _components(P), _components(N)
-    ax, ay, az = (n0[:, :, None, j] for j in range(3))
-    res = np.abs((px[:, None] - p0[:, :, None, 0]) * ax + (py[:, None] - p0[:, :, None, 1]) * ay
-                 + (pz[:, None] - p0[:, :, None, 2]) * az)
-    cos_n = np.abs(nx[:, None] * ax + ny[:, None] * ay + nz[:, None] * az)
-    inl = _inliers(res, cos_n, tau, cos_t)
     valid = _dot(n0, n0) > 0.5
-    best = _pick(valid, inl)
-    mask = _take(inl, best)
+    if jit.ENABLED:  # the same counts compiled, then the winners' masks alone
+        counts = jit.plane_inlier_counts(px, py, pz, nx, ny, nz, p0, n0, tau, cos_t)
+        best = np.argmax(np.where(valid, counts, -1), axis=1)
+        q, a = _take(p0, best), _take(n0, best)
+        res = np.abs((px - q[:, None, 0]) * a[:, None, 0] + (py - q[:, None, 1]) * a[:, None, 1]
+                     + (pz - q[:, None, 2]) * a[:, None, 2])
+        cos_n = np.abs(nx * a[:, None, 0] + ny * a[:, None, 1] + nz * a[:, None, 2])
+        mask = _inliers(res, cos_n, tau, cos_t)
+    else:
+        ax, ay, az = (n0[:, :, None, j] for j in range(3))
+        res = np.abs((px[:, None] - p0[:, :, None, 0]) * ax
+                     + (py[:, None] - p0[:, :, None, 1]) * ay
+                     + (pz[:, None] - p0[:, :, None, 2]) * az)
+        cos_n = np.abs(nx[:, None] * ax + ny[:, None] * ay + nz[:, None] * az)
+        inl = _inliers(res, cos_n, tau, cos_t)
+        best = _pick(valid, inl)
+        mask = _take(inl, best)
     w = mask.astype(float)
     cnt = np.maximum(w.sum(axis=1), 1.0)
     mean = np.matmul(w[:, None, :], P)[:, 0] / cnt[:, None]

@@ -256,3 +256,72 @@ def _union(parent, a, b):
         parent[rb] = ra
     elif rb < ra:
         parent[ra] = rb
+
+
+@_compile
+def sphere_inlier_counts(px, py, pz, nx, ny, nz, seg, c, r, tau, cos_t, eps):
+    """Inliers of each of H sphere hypotheses (``c`` (H, 3), ``r`` (H,)) among the points
+    of its segment ``seg[h]`` (components (S, M)): ``fitting._sphere_residuals`` and
+    ``_inliers``, counted without the (H, M) arrays."""
+    H = len(seg)
+    M = px.shape[1]
+    out = np.zeros(H, np.intp)
+    for h in range(H):
+        s = seg[h]
+        cx, cy, cz, rh = c[h, 0], c[h, 1], c[h, 2], r[h]
+        n_in = 0
+        for m in range(M):
+            vx, vy, vz = px[s, m] - cx, py[s, m] - cy, pz[s, m] - cz
+            d = np.sqrt(vx * vx + vy * vy + vz * vz)
+            res = abs(d - rh)
+            cos_n = (vx * nx[s, m] + vy * ny[s, m] + vz * nz[s, m]) / (d if d >= eps else eps)
+            if res < tau and cos_n > cos_t:
+                n_in += 1
+        out[h] = n_in
+    return out
+
+
+@_compile
+def cylinder_inlier_counts(px, py, pz, nx, ny, nz, seg, c, u, r, tau, cos_t, eps):
+    """As ``sphere_inlier_counts`` for infinite cylinders (axis ``u`` (H, 3) through ``c``):
+    ``fitting._cylinder_residuals``."""
+    H = len(seg)
+    M = px.shape[1]
+    out = np.zeros(H, np.intp)
+    for h in range(H):
+        s = seg[h]
+        cx, cy, cz, rh = c[h, 0], c[h, 1], c[h, 2], r[h]
+        ux, uy, uz = u[h, 0], u[h, 1], u[h, 2]
+        n_in = 0
+        for m in range(M):
+            vx, vy, vz = px[s, m] - cx, py[s, m] - cy, pz[s, m] - cz
+            along = vx * ux + vy * uy + vz * uz
+            rx, ry, rz = vx - along * ux, vy - along * uy, vz - along * uz
+            d = np.sqrt(rx * rx + ry * ry + rz * rz)
+            res = abs(d - rh)
+            cos_n = (rx * nx[s, m] + ry * ny[s, m] + rz * nz[s, m]) / (d if d >= eps else eps)
+            if res < tau and cos_n > cos_t:
+                n_in += 1
+        out[h] = n_in
+    return out
+
+
+@_compile
+def plane_inlier_counts(px, py, pz, nx, ny, nz, p0, n0, tau, cos_t):
+    """Inliers of (S, K) plane hypotheses (point ``p0``, normal ``n0``: (S, K, 3)) among the
+    (S, M) points of their segment, as ``fitting.fit_planes`` scores them."""
+    S, K = p0.shape[0], p0.shape[1]
+    M = px.shape[1]
+    out = np.zeros((S, K), np.intp)
+    for s in range(S):
+        for k in range(K):
+            qx, qy, qz = p0[s, k, 0], p0[s, k, 1], p0[s, k, 2]
+            ax, ay, az = n0[s, k, 0], n0[s, k, 1], n0[s, k, 2]
+            n_in = 0
+            for m in range(M):
+                res = abs((px[s, m] - qx) * ax + (py[s, m] - qy) * ay + (pz[s, m] - qz) * az)
+                cos_n = abs(nx[s, m] * ax + ny[s, m] * ay + nz[s, m] * az)
+                if res < tau and cos_n > cos_t:
+                    n_in += 1
+            out[s, k] = n_in
+    return out
