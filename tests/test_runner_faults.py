@@ -64,16 +64,32 @@ def test_a_killed_worker_is_replaced_and_its_episodes_rerun(reference, tmp_path:
     assert strip(read_records(tmp_path / "episodes.jsonl")) == reference
 
 
-def test_without_retries_a_killed_workers_episodes_are_errors(reference, tmp_path: Path
-                                                              ) -> None:
-    killed, on_record = kill_a_worker_once()
+def test_episodes_a_worker_took_down_are_error_records(reference, tmp_path: Path,
+                                                       monkeypatch) -> None:
+    """Past its retries, an episode whose worker died is an error record; the run goes on."""
+    from shapegrasp_env.evaluation import runner
+    from shapegrasp_env.evaluation.backends import JobFailure
+
+    by_index = {r["index"]: r for r in reference}
+    lost = {2, 5}
+
+    def map_with_a_lost_worker(init, init_args, job, items, **_):
+        for spec in items:  # the reference's records, but for the episodes a worker took down
+            yield spec, (JobFailure(spec, "WorkerLost: the worker process died (killed by "
+                                          "SIGKILL) while running this item, 2 time(s)")
+                         if spec.index in lost else dict(by_index[spec.index]))
+
+    monkeypatch.setattr(runner, "map_unordered", map_with_a_lost_worker)
     records = strip(run_episodes(RUN, seeded_specs(EPISODES, SEED), tmp_path, workers=2,
-                                 progress=False, on_record=on_record, retries=0))
-    assert killed and [r["index"] for r in records] == list(range(EPISODES))
-    lost = [r for r in records if "error" in r]
-    assert lost and all("WorkerLost" in r["error"] and "SIGKILL" in r["error"] for r in lost)
-    assert [r for r in records if "error" not in r] == [
-        r for r in reference if r["index"] not in {x["index"] for x in lost}]
+                                 progress=False))
+    assert strip(read_records(tmp_path / "episodes.jsonl")) == records
+    assert [r["index"] for r in records] == list(range(EPISODES))
+    assert [r for r in records if r["index"] not in lost] == [
+        r for r in reference if r["index"] not in lost]
+    for r in (r for r in records if r["index"] in lost):
+        assert r == {"index": r["index"], "seed": SEED + r["index"], "options": {},
+                     "scenario": "table", "policy": "descriptor", "error": r["error"]}
+        assert r["error"].startswith("WorkerLost: the worker process died")
 
 
 def test_sigkill_of_evaluate_leaves_no_workers_and_a_resume_completes_it(

@@ -115,7 +115,7 @@ def resolved_configs(run: RunSpec) -> dict[str, Any]:
     """The env, perception and trial configs the run's envs resolve their kwargs to."""
     kwargs = dict(run.env_kwargs)
     env = scenario_config(run.scenario, fast=bool(kwargs.pop("fast", False)), **kwargs)
-    # as ShapeGraspEnv._trial_config builds it (tests/test_runner_faults.py compares the two)
+    # as ShapeGraspEnv._trial_config builds it (tests/test_evaluate.py compares the two)
     trial = TrialConfig(hold_s=env.hold_s, lift_height=env.lift_height)
     env_dict = jsonable(env)
     perception = env_dict.pop("perception")
