@@ -8,15 +8,15 @@ data: null
 val_fraction: 0.2
 split_seed: 0
 timesteps: 200000
-n_envs: 8
+n_envs: 32            # replayed in numpy together (evaluation/replay_vec_env.py)
 seed: 0
 eval_freq: 10000       # total env steps between validations (every validation episode once)
 checkpoint_freq: 100000
 ppo:
   learning_rate: 0.0003
-  n_steps: 256         # x 8 envs = 2048 steps per update
-  batch_size: 256
-  n_epochs: 10
+  n_steps: 64          # x 32 envs = 2048 steps per update
+  batch_size: 512
+  n_epochs: 5
   gamma: 0.99
   gae_lambda: 0.95
   clip_range: 0.2

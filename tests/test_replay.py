@@ -110,3 +110,39 @@ def test_a_collection_of_other_features_is_refused(data) -> None:
         ReplayEnv(other)
     with pytest.raises(ValueError, match="not one this env replays"):
         ReplayEnv(data, episodes=[0, 1]).reset(options={"episode": 5})
+
+
+def test_the_vectorized_replay_pays_the_same_outcomes_and_is_seeded(data) -> None:
+    from shapegrasp_env.evaluation.replay_vec_env import ReplayVecEnv
+
+    source = ReplayEnv(data)
+    k = source.n_slots
+
+    def run(seed: int) -> list:
+        vec = ReplayVecEnv(source, 4)
+        vec.seed(seed)
+        obs = vec.reset()
+        rng = np.random.default_rng(1)
+        trace = []
+        for _ in range(300):
+            tables = vec.current_tables
+            assert np.array_equal(obs["candidates"], source.features[tables])
+            masks = np.stack(vec.env_method("action_masks"))
+            assert np.array_equal(masks, source.masks[tables] == 1)
+            actions = np.array([rng.choice(np.flatnonzero(m)) for m in masks])
+            obs, rewards, dones, infos = vec.step(actions)
+            for i, (t, a) in enumerate(zip(tables, actions, strict=True)):
+                if a < k:  # a grasp: the recorded outcome, the episode ends
+                    assert rewards[i] == float(source.outcomes[t, a] == 1) and dones[i]
+                    assert infos[i]["outcome"]["success"] == bool(rewards[i])
+                else:  # next viewpoint: the recorded next table, or the end after the last
+                    assert rewards[i] == 0.0 and dones[i] == (source.next_tables[t] < 0)
+                if dones[i]:
+                    assert np.array_equal(infos[i]["terminal_observation"]["candidates"],
+                                          source.features[t])
+                    assert not infos[i]["TimeLimit.truncated"]  # nothing to bootstrap after
+            trace.append((tables.tolist(), actions.tolist()))
+        return trace
+
+    assert run(5) == run(5)
+    assert run(5) != run(6)

@@ -131,6 +131,36 @@ class ReplayEnv(gym.Env):
         self._table = -1
         self._position = -1
 
+    # read-only views of the recorded tables (global table indices), for vectorized replay
+    @property
+    def features(self) -> np.ndarray:
+        """(T, K, F) candidate rows of every recorded table."""
+        return self._features
+
+    @property
+    def masks(self) -> np.ndarray:
+        """(T, K + 1) action masks."""
+        return self._mask
+
+    @property
+    def next_tables(self) -> np.ndarray:
+        """(T,) the table "next viewpoint" leads to; < 0: it ends the episode."""
+        return self._next
+
+    @property
+    def outcomes(self) -> np.ndarray:
+        """(T, K) recorded outcome of each slot: 1 held, 0 failed, -1 empty."""
+        return self._outcome
+
+    @property
+    def episode_starts(self) -> np.ndarray:
+        """First table of each episode position."""
+        return self._episode_start
+
+    def reason(self, table: int, slot: int) -> str:
+        """The recorded failure reason of a filled slot ("" when it held)."""
+        return self._reason[(table, slot)]
+
     @property
     def episode_objects(self) -> list[str]:
         """The object of each replayed episode (in ``self.episodes`` order)."""
@@ -207,3 +237,4 @@ class ReplayEnv(gym.Env):
             info["outcome"] = outcome
             info["invalid_action"] = outcome["invalid_action"]
         return info
+

@@ -354,7 +354,7 @@ def train(config: TrainConfig, out: str | Path, resume: bool = False,
         model = _model(config, venv, out, resume)
         done = int(model.num_timesteps)
         remaining = config.trained_timesteps - done
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), time.process_time()
         warnings.filterwarnings("ignore", message="Training and eval env are not of the same type")
         try:
             model.learn(total_timesteps=remaining,
@@ -363,12 +363,17 @@ def train(config: TrainConfig, out: str | Path, resume: bool = False,
         except KeyboardInterrupt:
             _save(model, venv, out / "model_interrupted.zip")
             raise
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
         path = _save(model, venv, out / "model.zip")
         record = {"timesteps_requested": config.timesteps, "timesteps": int(model.num_timesteps),
                   "timesteps_this_run": int(model.num_timesteps) - done, "resumed": resume,
                   "wall_s": round(wall, 1),
                   "steps_per_s": round((model.num_timesteps - done) / wall, 3) if wall > 0
+                  else None,
+                  # this process's CPU time: steps per CPU second do not depend on how busy
+                  # the machine was (simulated training's env workers are not in it)
+                  "cpu_s": round(cpu, 1),
+                  "steps_per_cpu_s": round((model.num_timesteps - done) / cpu, 1) if cpu > 0
                   else None,
                   "n_envs": config.n_envs}
         validation = getattr(eval_callback, "history", None)
@@ -407,19 +412,14 @@ def _simulated_envs(config: TrainConfig, out: Path) -> tuple[dict, Any, Any, Any
 
 def _replay_envs(config: TrainConfig, out: Path) -> tuple[dict, Any, Any, Any]:
     """Replay envs over the collection's training episodes, validation on the held-out ones."""
-    from stable_baselines3.common.monitor import Monitor
-    from stable_baselines3.common.vec_env import DummyVecEnv
-
     from shapegrasp_env.envs.replay import ReplayEnv
+    from shapegrasp_env.evaluation.replay_vec_env import ReplayVecEnv
 
     split, data, train_eps, val_eps = replay_split(config)
     run = json.loads((Path(config.data) / "run.json").read_text())
     scenario = run.get("settings", {}).get("scenario", config.scenario)
 
-    def factory() -> gym.Env:
-        return CandidateObservation(Monitor(ReplayEnv(data, train_eps, scenario=scenario)))
-
-    venv = DummyVecEnv([factory for _ in range(config.n_envs)])  # no physics: one process
+    venv = ReplayVecEnv(ReplayEnv(data, train_eps, scenario=scenario), config.n_envs)
     venv.seed(config.seed)
     val_env = ReplayEnv(data, val_eps, scenario=scenario) if len(val_eps) else None
     callback = _ReplayValidation(val_env, config.eval_freq // config.n_envs, out / "eval")
