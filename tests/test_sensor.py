@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 
 import mujoco
 import numpy as np
@@ -369,3 +371,82 @@ def test_sensor_setup_is_linear_in_the_mesh_size() -> None:
     gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "obj0/g0")
     radius_px = sensor.intrinsics.fx * 0.04 / (1.0 - 0.12)  # its widest circle, seen from above
     assert (ideal.geom_id == gid).sum() == pytest.approx(np.pi * radius_px**2, rel=0.15)
+
+
+@contextlib.contextmanager
+def _jit(flag: str):
+    """``SHAPEGRASP_JIT`` set to ``flag`` inside the block (read by the sensor at each call)."""
+    before = os.environ.get("SHAPEGRASP_JIT")
+    os.environ["SHAPEGRASP_JIT"] = flag
+    try:
+        yield
+    finally:
+        if before is None:
+            del os.environ["SHAPEGRASP_JIT"]
+        else:
+            os.environ["SHAPEGRASP_JIT"] = before
+
+
+def test_projector_shadow_and_edge_band_match_their_definitions() -> None:
+    """Both code paths (numpy; numba kernels when installed) against the definitions: shadowed
+    iff a pixel to the projector's side maps to a projector column at or beyond this one's;
+    in the band iff a 4-neighbour's depth differs by more than the threshold."""
+    from shapegrasp_env.sim import sensor_jit
+
+    rng = np.random.default_rng(3)
+    fb = np.float32(288.6 * 0.075)
+    paths = ["0", "1"] if sensor_jit.AVAILABLE else ["0"]
+    for k in range(60):
+        h, w = int(rng.integers(2, 12)), int(rng.integers(2, 40))
+        z = rng.choice(np.float32([0.0, 0.06, 0.4, 0.7, 1.0, 2.5]), (h, w))
+        if k % 3 == 0:
+            z = np.full((h, w), 0.9, np.float32)
+            z[:, w // 3 : w // 2] = np.float32(rng.uniform(0.1, 0.8))
+        for side in (1, -1):
+            zs = z[:, ::-1] if side < 0 else z
+            with np.errstate(divide="ignore"):
+                proj = np.where(zs > 0, np.arange(w, dtype=np.float32) - fb / zs, np.inf)
+            want = np.array(
+                [[zs[v, u] > 0 and (proj[v, u + 1 :] <= proj[v, u]).any() for u in range(w)]
+                 for v in range(h)]
+            )  # fmt: skip
+            want = want[:, ::-1] if side < 0 else want
+            for jit in paths:
+                with _jit(jit):
+                    got = noise.projector_shadow(z, 288.6, 0.075, side)
+                np.testing.assert_array_equal(got, want)
+        pad = np.pad(z, 1, mode="edge")
+        want = np.zeros((h, w), bool)
+        for dv, du in ((0, 1), (0, -1), (1, 0), (-1, 0)):
+            want |= np.abs(pad[1 + dv : 1 + dv + h, 1 + du : 1 + du + w] - z) > np.float32(0.02)
+        for jit in paths:
+            with _jit(jit):
+                np.testing.assert_array_equal(noise.edge_band(z, 0.02), want)
+
+
+def test_compiled_kernels_give_the_numpy_frames() -> None:
+    """With numba the per-pixel passes are compiled; the frames are bit-identical to numpy's
+    (ideal depth, cosines and noisy depth, same seed), on a scene with every kind of pixel."""
+    from shapegrasp_env.sim import sensor_jit
+
+    if not sensor_jit.AVAILABLE:
+        pytest.skip("numba is not installed (the 'fast' extra)")
+    box = obj("box", GeomSpec("box", (0.05, 0.07, 0.03)))
+    ball = obj("ball", GeomSpec("sphere", (0.04,)))
+    v, f = _sphere_mesh(300)
+    model, data = make_scene(
+        [(box, (0.1, -0.1, 0.03), (0.95, 0.1, 0.2, 0.2)), (ball, (-0.1, 0.05, 0.04), (1, 0, 0, 0)),
+         (obj("mesh", GeomSpec("mesh", vertices=v, faces=f)), (0.05, 0.15, 0.06), (1, 0, 0, 0))],
+    )  # fmt: skip
+    sensor = DepthSensor(model, camera=None)
+    frames = {}
+    for jit in ("0", "1"):
+        with _jit(jit):
+            for i, pose in enumerate([look_at([0.6, 0.2, 0.6], [0, 0, 0]), down_pose(0.7)]):
+                ideal = sensor.render_ideal(data, pose)
+                noisy = sensor.capture(data, np.random.default_rng(i), world_T_camera=pose)
+                frames[jit, i] = (ideal.depth, ideal.cos_incidence, ideal.geom_id, noisy.depth)
+    for i in range(2):
+        for a, b in zip(frames["0", i], frames["1", i], strict=True):
+            np.testing.assert_array_equal(a, b)
+    assert (frames["1", 0][3] == 0).mean() < 0.5 and (frames["1", 0][3] > 0).any()

@@ -21,6 +21,7 @@ import mujoco
 import numpy as np
 
 from shapegrasp_env.perception.camera import CameraIntrinsics
+from shapegrasp_env.sim import sensor_jit
 from shapegrasp_env.sim.raycast import FrameView, RayModel
 
 _NORMAL_KEY = np.array([0.5773502691896258, 0.2113248654051871, 0.7886751345948129])
@@ -152,10 +153,37 @@ class CoarseGrid:
         inv = np.zeros(cd.shape, dtype=f32)
         np.divide(f32(1.0), cd, out=inv, where=cd > 0, casting="unsafe")
         inv = inv.reshape(hc, wc)
+        # Cosines: |c| (1/z) / |r| per planar cell, c = z (n . r) at its first corner.
+        plane = np.abs((cd * np.einsum("ij,ij->i", cn, vec_c)).astype(f32))
+        full, tmp, depth, cos = self._images
+        far = f32(self.max_range)
+        if sensor_jit.enabled():
+            sensor_jit.interpolate_planes(
+                inv, self._bi, self._bj, self._wv0, self._wv1, self._wu0, self._wu1, plane,
+                self._c00, self._rinv, far, depth, cos,
+            )  # fmt: skip
+        else:
+            self._interpolate(inv, plane, full, tmp, depth, cos)
+        # What was cast: z (no hit: -1 -> 0) and cosines of the cast rays.
+        for pix, dist, normals, vec, rinv in (
+            (corners, cd, cn, vec_c, self._corner_rinv),
+            (need, nd, nn, vec_n, self._rinv[need]),
+        ):
+            z = np.maximum(dist.astype(f32), f32(0.0))
+            z[z > far] = 0.0
+            depth[pix] = z
+            cos[pix] = self._cos(normals, vec, rinv)
+        if not sensor_jit.enabled():  # (the kernel leaves no z beyond the max range)
+            np.copyto(depth, f32(0.0), where=np.greater(depth, far, out=self._mask))
+        gid_sets = ((corners, cg), (need, ng))
+        return CastImage(depth, cos, corners.size + need.size, cg, self._c00, gid_sets)
+
+    def _interpolate(self, inv, plane, full, tmp, depth, cos) -> None:
+        """numpy version of ``sensor_jit.interpolate_planes`` (same operations, same order)."""
+        f32 = np.float32
         rows, rows_tmp = self._rows
         np.multiply(np.take(inv, self._bj, axis=1, out=rows), self._wu0, out=rows)
         rows += np.multiply(np.take(inv, self._bj1, axis=1, out=rows_tmp), self._wu1, out=rows_tmp)
-        full, tmp, depth, cos = self._images
         full2, tmp2 = full.reshape(self.height, self.width), tmp.reshape(self.height, self.width)
         np.multiply(np.take(rows, self._bi, axis=0, out=full2), self._wv0[:, None], out=full2)
         full2 += np.multiply(
@@ -164,18 +192,9 @@ class CoarseGrid:
         hit = np.greater(full, 0, out=self._mask)
         depth.fill(0.0)
         np.divide(f32(1.0), full, out=depth, where=hit)
-        # Cosines: |c| (1/z) / |r| per planar cell, c = z (n . r) at its first corner.
-        plane = np.abs((cd * np.einsum("ij,ij->i", cn, vec_c)).astype(f32))
         np.take(plane, self._c00, out=cos)
         cos *= full
         cos *= self._rinv
-        depth[corners], depth[need] = cd, nd
-        cos[corners] = self._cos(cn, vec_c, self._corner_rinv)
-        cos[need] = self._cos(nn, vec_n, self._rinv[need])
-        np.maximum(depth, f32(0.0), out=depth)  # cast misses (-1)
-        np.copyto(depth, f32(0.0), where=np.greater(depth, self.max_range, out=self._mask))
-        gid_sets = ((corners, cg), (need, ng))
-        return CastImage(depth, cos, corners.size + need.size, cg, self._c00, gid_sets)
 
     def _mark_rects(self, uniform: np.ndarray, rects) -> None:
         """Tiles touching the given [u0, u1) x [v0, v1) pixel boxes are not uniform."""

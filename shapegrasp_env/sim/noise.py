@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shapegrasp_env.sim import sensor_jit
 from shapegrasp_env.sim.workspace import Workspace
 
 
@@ -120,6 +121,11 @@ def projector_shadow(
     shadowed pixel, and only they are scanned. ``work``: reuse its arrays (the result is one).
     """
     work = work or Workspace()
+    if sensor_jit.enabled() and z.dtype == np.float32:
+        shadow = work.get("shadow", z.shape, bool)
+        z = np.ascontiguousarray(z)
+        sensor_jit.projector_shadow(z, np.float32(fx * baseline_m), side < 0, shadow)
+        return shadow
     if side < 0:  # mirror the problem so the projector is always to the right
         z = z[:, ::-1]
     height, width = z.shape
@@ -167,6 +173,9 @@ def edge_band(z: np.ndarray, threshold: float, work: Workspace | None = None) ->
     ``work``: reuse its arrays (the result is one)."""
     work = work or Workspace()
     band = work.get("band", z.shape, bool)
+    if sensor_jit.enabled() and z.dtype == np.float32:
+        sensor_jit.edge_band(np.ascontiguousarray(z), np.float32(threshold), band)
+        return band
     band[:] = False
     jump = work.get("jump", z.shape)
     big = work.get("big", z.shape, bool)
@@ -217,6 +226,10 @@ class DepthNoise:
             fb = fx * p.native_width / width * baseline_m
             self._levels = np.float32(fb / p.disparity_step_px)
         self._work = Workspace()
+        self._consts = np.array(
+            [p.sigma_base_m, p.sigma_quad_m, p.sigma_quad_z0_m, p.sigma_angle_m, min_range,
+             max_range, math.radians(p.grazing_start_deg)], dtype=np.float32,
+        )  # fmt: skip
 
     def apply(
         self,
@@ -262,6 +275,27 @@ class DepthNoise:
         # Axial noise and quantization, dense over the image (cheaper than gathering the valid).
         valid = np.greater(zf, 0, out=work.get("valid", n, bool))
         theta = np.arccos(np.minimum(cf, np.float32(1.0), out=cf), out=cf)
+        if sensor_jit.enabled():
+            zq, keep, at_risk = np.empty(n, np.float32), work.get("keep", n, bool), valid
+            sensor_jit.axial_quantize(
+                zf, theta, standard_normals(rng, n, work), self._consts,
+                np.float32(self._levels or 0.0), zq, keep, at_risk,
+            )  # fmt: skip
+        else:
+            zq, keep, at_risk = self._axial_quantize(zf, theta, valid, rng)
+        # Grazing dropouts: uniform draws only where the dropout probability is not zero.
+        risky = np.flatnonzero(at_risk)
+        if risky.size:
+            drop = rng.random(risky.size, dtype=np.float32) < grazing_dropout_probability(
+                p, theta[risky]
+            )
+            keep[risky[drop]] = False
+        np.copyto(zq, np.float32(0.0), where=np.logical_not(keep, out=keep))
+        return zq.reshape(height, width)
+
+    def _axial_quantize(self, zf, theta, valid, rng):
+        """numpy version of ``sensor_jit.axial_quantize``: readings, kept, at risk."""
+        n, work = zf.size, self._work
         zs = work.get("zs", n)
         zs.fill(1.0)
         np.copyto(zs, zf, where=valid)
@@ -279,16 +313,8 @@ class DepthNoise:
         keep = np.greater_equal(zq, self.min_range, out=work.get("keep", n, bool))
         keep &= valid
         keep &= np.less_equal(zq, self.max_range, out=valid)
-        # Grazing dropouts: uniform draws only where the dropout probability is not zero.
         at_risk = np.greater(theta, self._grazing_start, out=work.get("risk", n, bool))
-        risky = np.flatnonzero(np.logical_and(keep, at_risk, out=at_risk))
-        if risky.size:
-            drop = rng.random(risky.size, dtype=np.float32) < grazing_dropout_probability(
-                p, theta[risky]
-            )
-            keep[risky[drop]] = False
-        np.copyto(zq, np.float32(0.0), where=np.logical_not(keep, out=keep))
-        return zq.reshape(height, width)
+        return zq, keep, np.logical_and(keep, at_risk, out=at_risk)
 
     def _axial_sigma(self, z: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """``axial_sigma(p, z, theta)`` in a work array (same operations, same order)."""

@@ -1,0 +1,145 @@
+"""Optional compiled kernels (numba) for the depth sensor's per-pixel passes.
+
+Each kernel computes what the numpy code it replaces computes, operation for operation in
+float32 and in the same order (no fast-math: nothing is fused or reassociated), so frames are
+bit-identical with and without numba (``tests/test_sensor.py`` checks it); one pass per pixel
+instead of a dozen image-sized numpy passes. Compiled on first use and cached on disk
+(``cache=True``). Without numba, or with ``SHAPEGRASP_JIT=0`` in the environment, the numpy
+code runs (the same switch as ``perception/jit.py``).
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+try:  # optional dependency (the 'fast' extra)
+    import numba
+except ImportError:  # pragma: no cover - depends on the installation
+    numba = None
+
+AVAILABLE = numba is not None
+
+
+def enabled() -> bool:
+    """Use the kernels? Read at every call, so tests can switch between the two paths."""
+    return AVAILABLE and os.environ.get("SHAPEGRASP_JIT", "1") != "0"
+
+
+def _compile(fn):
+    """``numba.njit(cache=True)`` when numba is installed, else the plain function (never
+    called then: the callers take the numpy path)."""
+    return numba.njit(cache=True, nogil=True)(fn) if AVAILABLE else fn
+
+
+@_compile
+def interpolate_planes(inv, bi, bj, wv0, wv1, wu0, wu1, plane, c00, rinv, far, depth, cos):
+    """``CoarseGrid``'s interpolation: per pixel, inverse depth bilinear in the grid (first
+    along the rows, then down), z = 1 / that (0 where it is not > 0 or z > ``far``, float32),
+    |cos incidence| = plane[cell] * (1 / z) * rinv. ``depth`` and ``cos`` (flat float32) are
+    written."""
+    height, width = bi.shape[0], bj.shape[0]
+    for v in range(height):
+        i = bi[v]
+        a, b = wv0[v], wv1[v]
+        for u in range(width):
+            j = bj[u]
+            top = inv[i, j] * wu0[u] + inv[i, j + 1] * wu1[u]
+            bottom = inv[i + 1, j] * wu0[u] + inv[i + 1, j + 1] * wu1[u]
+            full = top * a + bottom * b
+            k = v * width + u
+            z = np.float32(1.0) / full if full > 0 else np.float32(0.0)
+            depth[k] = z if z <= far else np.float32(0.0)
+            c = plane[c00[k]]
+            c *= full
+            c *= rinv[k]
+            cos[k] = c
+
+
+@_compile
+def projector_shadow(z, fb, reverse, shadow):
+    """``noise.projector_shadow``: ``shadow[v, u]`` iff ``z[v, u] > 0`` and some pixel right
+    of it in the row (left of it if ``reverse``: the row mirrored) has a projector column
+    ``u' - fb / z'`` at or left of its own; a running minimum per row, from the far end.
+    ``fb`` is float32; ``shadow`` is written."""
+    height, width = z.shape
+    for v in range(height):
+        ahead = np.float32(np.inf)  # min of the projector columns further along the row
+        for step in range(width):
+            col = width - 1 - step  # column in the (mirrored) row
+            u = step if reverse else col
+            here = z[v, u]
+            if here > 0:
+                proj = np.float32(col) - fb / here
+                shadow[v, u] = proj >= ahead
+                if proj < ahead:
+                    ahead = proj
+            else:
+                shadow[v, u] = False
+
+
+@_compile
+def edge_band(z, threshold, band):
+    """``noise.edge_band``: pixels with a neighbour (4-connected) whose depth differs by more
+    than ``threshold`` (float32). ``band`` (bool, same shape) is written."""
+    height, width = z.shape
+    for v in range(height):
+        for u in range(width):
+            band[v, u] = False
+    for v in range(height):
+        for u in range(width - 1):
+            d = z[v, u + 1] - z[v, u]
+            if abs(d) > threshold:
+                band[v, u] = True
+                band[v, u + 1] = True
+    for v in range(height - 1):
+        for u in range(width):
+            d = z[v + 1, u] - z[v, u]
+            if abs(d) > threshold:
+                band[v, u] = True
+                band[v + 1, u] = True
+
+
+@_compile
+def axial_quantize(z, theta, normals, consts, levels, zq, keep, risky):
+    """``DepthNoise.apply``'s dense stage: per pixel the axial sigma (``noise.axial_sigma``)
+    times the normal draw added to z, floored at 1 mm, quantized to the disparity levels
+    (``levels`` > 0; 0: no quantization), and the masks ``keep`` (a reading within range) and
+    ``risky`` (kept and past the grazing start angle). ``consts`` (float32): sigma_base,
+    sigma_quad, z0, sigma_angle, min_range, max_range, grazing_start. Writes zq, keep, risky.
+    """
+    base, quad, z0, angle_c = consts[0], consts[1], consts[2], consts[3]
+    near, far, grazing = consts[4], consts[5], consts[6]
+    top = np.float32(np.pi / 2 - 1e-3)
+    half_pi = np.float32(np.pi / 2)
+    floor, one = np.float32(1e-3), np.float32(1.0)
+    for k in range(z.shape[0]):
+        valid = z[k] > 0
+        zs = z[k] if valid else one
+        th = theta[k]
+        ang = th if th < top else top  # np.minimum (theta is never NaN here)
+        rest = half_pi - ang
+        rest = rest * rest
+        ang = ang * ang
+        rest = rest * np.sqrt(zs)
+        ang = ang / rest
+        ang = ang * angle_c
+        dz = zs - z0
+        sigma = dz * quad
+        sigma = sigma * dz
+        sigma = sigma + base
+        sigma = sigma + ang
+        zn = sigma * normals[k]
+        zn = zn + zs
+        if zn < floor:
+            zn = floor
+        if levels > 0:
+            steps = np.rint(levels / zn)
+            if steps < one:
+                steps = one
+            zn = levels / steps
+        zq[k] = zn
+        ok = zn >= near and valid and zn <= far
+        keep[k] = ok
+        risky[k] = ok and th > grazing
