@@ -184,59 +184,64 @@ def surface_normals(flat, points, valid, h, w, k, min_valid_fraction, has, curva
 
 
 @_compile
-def segment_labels(z, normals, has_normal, curvature, t_curvature, t_depth, cos_t,
-                   depth_floor, h, w):
-    """``segmentation._component_labels`` of one threshold set from the surface (flat
-    (H * W,) arrays; ``normals`` (H * W, 3); thresholds as float32, as numpy compares them):
-    the eroded node mask, the pair predicate, and the 4-connected components of the pixel
-    pair graph, numbered 1, 2, ... in raster order of their first pixel (as
-    ``scipy.ndimage.label`` numbers them on the (2H, 2W) grid); 0 for pixels in none.
-    Union-find; a root is always its component's smallest pixel."""
+def segment_labels(node, z, nx, ny, nz, t_depth, cos_t, depth_floor, h, w):
+    """``segmentation._component_labels`` of one threshold set after its node mask (flat
+    (H * W,) uint8 ``node``; ``z`` and the normal components flat float32; thresholds as
+    float32, as numpy compares them): the pair predicate and the 4-connected components of
+    the pixel-pair graph, numbered 1, 2, ... in raster order of their first pixel (as
+    ``scipy.ndimage.label`` numbers them on the (2H, 2W) grid); 0 for pixels in none."""
     n = h * w
-    mask = np.empty(n, np.bool_)
-    for p in range(n):
-        mask[p] = has_normal[p] and curvature[p] < t_curvature
-    vert = np.empty(n, np.bool_)  # _erode's vertical pass (outside the image counts as set)
-    for p in range(n):
-        vert[p] = mask[p] and (p < w or mask[p - w]) and (p >= n - w or mask[p + w])
-    node = np.empty(n, np.bool_)
-    for r in range(h):
-        row = r * w
-        for c in range(w):
-            p = row + c
-            node[p] = vert[p] and (c == 0 or vert[p - 1]) and (c == w - 1 or vert[p + 1])
-    parent = np.arange(n)
-    for r in range(h):
-        row = r * w
-        for c in range(w):
-            p = row + c
-            if not node[p]:
-                continue
-            zf = z[p] if z[p] > depth_floor else depth_floor  # np.maximum(z, floor)
-            t_z = t_depth * (zf * zf)
-            if c < w - 1 and node[p + 1]:
-                q = p + 1
-                cos = (normals[p, 0] * normals[q, 0] + normals[p, 1] * normals[q, 1]
-                       + normals[p, 2] * normals[q, 2])
-                if abs(z[p] - z[q]) < t_z and cos > cos_t:
-                    _union(parent, p, q)
-            if r < h - 1 and node[p + w]:
-                q = p + w
-                cos = (normals[p, 0] * normals[q, 0] + normals[p, 1] * normals[q, 1]
-                       + normals[p, 2] * normals[q, 2])
-                if abs(z[p] - z[q]) < t_z and cos > cos_t:
-                    _union(parent, p, q)
+    # the pair predicate; right[p] pairs p with p + 1, down[p] p with p + w (uint8: numba's
+    # bool arrays do not vectorize)
+    right = np.zeros(n, np.uint8)
+    down = np.zeros(n, np.uint8)
+    for p in range(n - 1):
+        zf = max(z[p], depth_floor)  # np.maximum(z, floor)
+        t_z = t_depth * (zf * zf)
+        cos = nx[p] * nx[p + 1] + ny[p] * ny[p + 1] + nz[p] * nz[p + 1]
+        right[p] = (node[p] & node[p + 1] & np.uint8(abs(z[p] - z[p + 1]) < t_z)
+                    & np.uint8(cos > cos_t))
+    for p in range(n - w):
+        zf = max(z[p], depth_floor)
+        t_z = t_depth * (zf * zf)
+        cos = nx[p] * nx[p + w] + ny[p] * ny[p + w] + nz[p] * nz[p + w]
+        down[p] = (node[p] & node[p + w] & np.uint8(abs(z[p] - z[p + w]) < t_z)
+                   & np.uint8(cos > cos_t))
+    # two-pass labelling: provisional labels in raster order, union-find on them (the
+    # smaller label stays the root, so a component's root is the label of its first pixel)
     labels = np.zeros(n, np.intp)
+    parent = np.zeros(n // 2 + 2, np.intp)
     count = 0
     for p in range(n):
         if not node[p]:
             continue
-        root = _find(parent, p)
-        if root == p:
+        left = labels[p - 1] if p % w != 0 and right[p - 1] else 0  # right[row end] = 0
+        up = labels[p - w] if p >= w and down[p - w] else 0
+        if left == 0 and up == 0:
             count += 1
+            if count >= len(parent):
+                grown = np.zeros(2 * len(parent), np.intp)
+                grown[:len(parent)] = parent
+                parent = grown
+            parent[count] = count
             labels[p] = count
+        elif up == 0:
+            labels[p] = left
         else:
-            labels[p] = labels[root]
+            labels[p] = up
+            if left != 0 and left != up:
+                _union(parent, left, up)
+    final = np.zeros(count + 1, np.intp)
+    k = 0
+    for lab in range(1, count + 1):
+        root = _find(parent, lab)
+        if root == lab:
+            k += 1
+            final[lab] = k
+        else:
+            final[lab] = final[root]
+    for p in range(n):
+        labels[p] = final[labels[p]]
     return labels
 
 

@@ -71,25 +71,24 @@ def pair_terms(surface: SurfaceImage, depth_floor: float) -> PairTerms:
 
 
 def _component_labels(surface: SurfaceImage, thresholds: ThresholdSet,
-                      terms: PairTerms | None, depth_floor: float) -> np.ndarray:
+                      terms: PairTerms | tuple, depth_floor: float) -> np.ndarray:
     """(H * W,) component labels of one segmentation, 0 for pixels in no segment.
 
     The depth threshold grows with z^2 (see ``ThresholdSet``). The pixel-pair graph is
     labelled on a (2H, 2W) grid whose (even, even) cells are pixels and whose cells between
     two pixels are set when that pair satisfies the predicate; the 4-connected components of
     that grid (``scipy.ndimage.label``, numbered in raster order) are the flood fill.
-    ``terms``: the frame's ``pair_terms`` (None when the compiled kernel, which computes
-    them itself, runs).
+    ``terms``: the frame's ``pair_terms``, or with the compiled kernel (which computes the
+    pair terms itself) the normals' contiguous x, y, z components.
     """
     h, w = surface.valid.shape
+    node = _erode(surface.has_normal & (surface.curvature < thresholds.t_curvature)).ravel()
     if jit.ENABLED:  # the same labels by union-find, compiled (see perception.jit)
         f32 = np.float32
-        return jit.segment_labels(
-            surface.points[..., 2].ravel(), surface.normals.reshape(-1, 3),
-            surface.has_normal.ravel(), surface.curvature.ravel(), f32(thresholds.t_curvature),
-            f32(thresholds.t_depth), f32(np.cos(np.radians(thresholds.t_angle_deg))),
-            f32(depth_floor), h, w)
-    node = _erode(surface.has_normal & (surface.curvature < thresholds.t_curvature)).ravel()
+        return jit.segment_labels(node.view(np.uint8), surface.points[..., 2].ravel(), *terms,
+                                  f32(thresholds.t_depth),
+                                  f32(np.cos(np.radians(thresholds.t_angle_deg))),
+                                  f32(depth_floor), h, w)
     cos_t = np.float32(np.cos(np.radians(thresholds.t_angle_deg)))
     t_z = np.float32(thresholds.t_depth) * terms.z_scale
     right = np.zeros(h * w, dtype=bool)
@@ -115,7 +114,8 @@ def segment_soup(surface: SurfaceImage, threshold_sets: tuple[ThresholdSet, ...]
     intersection-over-union >= ``duplicate_iou`` is the same region again and is skipped."""
     segments: list[Segment] = []
     previous: list[tuple[np.ndarray, np.ndarray]] = []  # (labels, counts) of earlier sets
-    terms = None if jit.ENABLED else pair_terms(surface, depth_floor)
+    terms = (tuple(np.ascontiguousarray(surface.normals[..., i]).ravel() for i in range(3))
+             if jit.ENABLED else pair_terms(surface, depth_floor))
     for k, thresholds in enumerate(threshold_sets):
         labels = _component_labels(surface, thresholds, terms, depth_floor)  # 0: no segment
         counts = np.bincount(labels)
