@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import csv
+import gzip
 import json
 
 import gymnasium as gym
@@ -10,7 +12,7 @@ import pytest
 
 from shapegrasp_env.evaluation import collection
 from shapegrasp_env.evaluation.collect_cli import CollectSpec, collect_main, run_collection
-from shapegrasp_env.evaluation.probe_summary import summarize
+from shapegrasp_env.evaluation.probe_summary import export_trials, summarize
 
 ENV_ID = "shapegrasp_env:ShapeGrasp-Table-v0"
 # the fast observation, a 1 s hold and two viewpoints: the same physics, quicker
@@ -77,6 +79,15 @@ def test_a_killed_and_resumed_collection_equals_one_run(collected, tmp_path) -> 
     assert run["resolved_config"]["n_viewpoints"] == 2
 
 
+def test_two_worker_processes_collect_the_same_arrays(collected, tmp_path) -> None:
+    _, whole = collected
+    out = tmp_path / "parallel"
+    assert run_collection(SPEC, out, workers=2, progress=False)["episodes_run"] == 2
+    again = collection.load_collection(out)
+    for key in whole:
+        np.testing.assert_array_equal(again[key], whole[key], err_msg=key)
+
+
 def test_probe_summary_counts_the_first_tables(collected) -> None:
     out, data = collected
     summary = summarize(out)
@@ -94,6 +105,17 @@ def test_probe_summary_counts_the_first_tables(collected) -> None:
                 data["viewpoint"] == choice["viewpoint"])
             assert data["success"][hit].tolist() == [choice["success"]]
     assert summary["all_viewpoints"]["tables"] == 4
+
+
+def test_exported_trials_are_the_collection_rows(collected, tmp_path) -> None:
+    out, data = collected
+    path = export_trials(out, tmp_path / "trials.csv.gz")
+    with gzip.open(path, "rt") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == data["slot"].size
+    assert [int(r["success"]) for r in rows] == data["success"].astype(int).tolist()
+    assert [r["reason"] for r in rows] == data["reason"].tolist()
+    assert export_trials(out, tmp_path / "again.csv.gz").read_bytes() == path.read_bytes()
 
 
 def test_cli_errors_are_one_line_and_other_settings_are_refused(collected, tmp_path,

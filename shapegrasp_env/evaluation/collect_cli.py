@@ -89,14 +89,15 @@ def _collect_episode(item: tuple[int, int, str]) -> dict[str, Any]:
     index, seed, viewpoints = item
     env = _WORKER["env"]
     n_slots = env.unwrapped.n_slots
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         episode = probe_episode(env, seed, max_tables=1 if viewpoints == "first" else None)
         arrays = collection.episode_arrays(index, seed, n_slots, episode)
     except Exception as exc:
         arrays = collection.episode_arrays(index, seed, n_slots,
                                            error=f"{type(exc).__name__}: {exc}")
-    return {"arrays": arrays, "wall_s": time.perf_counter() - t0}
+    return {"arrays": arrays, "wall_s": time.perf_counter() - t0,
+            "cpu_s": time.process_time() - c0}
 
 
 # -------------------------------------------------------------------------------- runs
@@ -119,7 +120,7 @@ def _run_locked(spec: CollectSpec, out: Path, workers: int, backend: str, progre
     bar = tqdm(total=spec.episodes, initial=spec.episodes - len(todo), unit="ep",
                desc=f"collect {spec.scenario}", disable=not progress, dynamic_ncols=True)
     t0 = time.perf_counter()
-    rows = episode_s = 0.0
+    rows = episode_s = episode_cpu_s = 0.0
     lost: list[str] = []
     for item, result in map_unordered(_init_worker, (spec.scenario, spec.env_kwargs),
                                       _collect_episode, todo, workers=workers, backend=backend,
@@ -130,11 +131,13 @@ def _run_locked(spec: CollectSpec, out: Path, workers: int, backend: str, progre
             collection.write_shard(out, item[0], result["arrays"])
             rows += len(result["arrays"]["slot"])
             episode_s += result["wall_s"]
+            episode_cpu_s += result["cpu_s"]
         bar.update(1)
     bar.close()
     ran = len(todo) - len(lost)
     timing = {"episodes_run": ran, "rows": int(rows), "wall_s": round(time.perf_counter() - t0, 2),
               "episode_s_mean": round(episode_s / ran, 3) if ran else None,
+              "episode_cpu_s_mean": round(episode_cpu_s / ran, 3) if ran else None,
               "workers": workers, "backend": backend, "lost": lost}
     run.setdefault("timing", []).append(timing)
     _write_json(out / collection.RUN_FILE, run)
@@ -244,7 +247,8 @@ def build_probe_parser() -> argparse.ArgumentParser:
         "table (or of every table) from the restored MuJoCo state and report the oracle rate "
         "(some candidate holds), the descriptor's rate, the best score without threshold, the "
         "failure reasons and the score calibration. Writes the collection (resumable) plus "
-        "OUT/probe_summary.json and OUT/probe_report.md.")
+        "OUT/probe_summary.json, OUT/probe_report.md and OUT/probe_trials.csv.gz (one row per "
+        "trial).")
     _add_common(p)
     p.add_argument("--all-viewpoints", action="store_true",
                    help="probe the table at every viewpoint (default: the first one only)")
@@ -255,7 +259,12 @@ def build_probe_parser() -> argparse.ArgumentParser:
 
 
 def probe_main(argv: Sequence[str] | None = None) -> int:
-    from shapegrasp_env.evaluation.probe_summary import console_table, summarize, write_report
+    from shapegrasp_env.evaluation.probe_summary import (
+        console_table,
+        export_trials,
+        summarize,
+        write_report,
+    )
 
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_probe_parser().parse_args(argv)
@@ -269,11 +278,12 @@ def probe_main(argv: Sequence[str] | None = None) -> int:
         summary = summarize(args.out, threshold=args.threshold, label=label,
                             episodes=range(args.episodes))
         write_report(args.out, summary)
+        export_trials(args.out)
     except (ValueError, FileNotFoundError, ImportError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(console_table(summary))
-    print(f"wrote {args.out}/probe_summary.json and probe_report.md "
+    print(f"wrote {args.out}/probe_summary.json, probe_report.md and probe_trials.csv.gz "
           f"({timing['episodes_run']} episodes run now, {timing['wall_s']} s)")
     return 1 if timing["lost"] else 0
 

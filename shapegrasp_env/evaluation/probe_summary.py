@@ -9,6 +9,9 @@ replayed outcome is the one ``evaluate.py --policy descriptor`` gets for the sam
 
 from __future__ import annotations
 
+import csv
+import gzip
+import io
 import json
 from collections import Counter
 from collections.abc import Iterable
@@ -27,6 +30,10 @@ from shapegrasp_env.sim.trial import REASONS
 
 SUMMARY_FILE = "probe_summary.json"
 REPORT_FILE = "probe_report.md"
+TRIALS_FILE = "probe_trials.csv.gz"
+TRIAL_COLUMNS = ("episode", "seed", "object", "step", "viewpoint", "slot", "strategy", "score",
+                 "success", "reason", "lift_height", "sim_time", "approach_pos_error",
+                 "approach_rot_error", "touching", "arm_touching", "contacts_closed")
 SCORE_BINS = tuple(round(0.1 * i, 1) for i in range(11))
 MOVED_ON = "moved_on"
 """``replay_choice``: the policy asked for a table the run did not record (first-view probe)."""
@@ -93,6 +100,10 @@ def _trial_stats(data: dict[str, np.ndarray], rows: np.ndarray, threshold: float
     strategy, score = data["strategy"][rows], data["score"][rows]
     stopped = (reason == "collision") | ((reason == "no_contact") & data["touching"][rows])
     reasons = Counter(str(r) for r in reason[~success])
+    # the centroid baseline's score is a constant 1: calibration and the threshold are about
+    # the four descriptors
+    desc = np.isin(strategy, DESCRIPTOR_STRATEGIES)
+    above, below = desc & (score >= threshold), desc & (score < threshold)
     out: dict[str, Any] = {
         "trials": int(rows.size),
         "held": int(success.sum()),
@@ -101,14 +112,12 @@ def _trial_stats(data: dict[str, np.ndarray], rows: np.ndarray, threshold: float
         "per_strategy": {},
         "calibration": {},
         "threshold": {"t": threshold,
-                      "above": _rate(int(success[score >= threshold].sum()),
-                                     int((score >= threshold).sum())),
-                      "below": _rate(int(success[score < threshold].sum()),
-                                     int((score < threshold).sum()))},
+                      "above": _rate(int(success[above].sum()), int(above.sum())),
+                      "below": _rate(int(success[below].sum()), int(below.sum()))},
     }
-    for s in (*STRATEGIES, "all"):
-        sel = np.ones(rows.size, bool) if s == "all" else strategy == s
-        if s != "all":
+    for s in (*STRATEGIES, "descriptors"):
+        sel = desc if s == "descriptors" else strategy == s
+        if s != "descriptors":
             r = Counter(str(x) for x in reason[sel & ~success])
             out["per_strategy"][s] = {"trials": int(sel.sum()), "held": int(success[sel].sum()),
                                       "reasons": {x: int(r[x]) for x in REASONS if r.get(x)}}
@@ -148,7 +157,9 @@ def summarize(directory: str | Path, threshold: float = DEFAULT_THRESHOLD,
         t0 = int(data["episode_table_start"][e])
         n_t = int(data["episode_n_tables"][e])
         obj = str(data["episode_object"][e])
-        cell = per_object.setdefault(obj, Counter())
+        cell = per_object.setdefault(obj, Counter(dict.fromkeys(
+            ("episodes", "oracle_first_view", "descriptor_held", "first_view_trials",
+             "first_view_held"), 0)))
         cell["episodes"] += 1
         oracle_first = held_any(np.array([t0]))
         record: dict[str, Any] = {"index": int(data["episode_index"][e]),
@@ -277,7 +288,8 @@ def _trial_markdown(stats: dict[str, Any]) -> list[str]:
             cells.get((lo, hi), "") for lo, hi in
             zip(SCORE_BINS[:-1], SCORE_BINS[1:], strict=True)) + " |")
     th = stats["threshold"]
-    lines += ["", f"Score >= {th['t']}: {_pct(th['above'])} held; below: {_pct(th['below'])}."]
+    lines += ["", f"Descriptor candidates (the centroid's score is a constant 1) scoring >= "
+              f"{th['t']}: {_pct(th['above'])} held; below: {_pct(th['below'])}."]
     return lines
 
 
@@ -324,3 +336,28 @@ def write_report(directory: str | Path, summary: dict[str, Any]) -> None:
     directory = Path(directory)
     (directory / SUMMARY_FILE).write_text(json.dumps(summary, indent=1))
     (directory / REPORT_FILE).write_text(report_markdown(summary))
+
+
+def export_trials(directory: str | Path, out: str | Path | None = None) -> Path:
+    """Every trial of a collection as one gzipped CSV row (``TRIAL_COLUMNS``; deterministic
+    bytes): a small record to compare a physics change against, trial by trial."""
+    directory = Path(directory)
+    data = collection.load_collection(directory)
+    out = Path(out) if out is not None else directory / TRIALS_FILE
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(TRIAL_COLUMNS)
+    for r in range(data["slot"].size):
+        writer.writerow([_csv_value(data[c][r]) for c in TRIAL_COLUMNS])
+    with open(out, "wb") as raw, gzip.GzipFile(filename="", fileobj=raw, mode="wb",
+                                                mtime=0) as f:  # no name, no time: same bytes
+        f.write(buffer.getvalue().encode())
+    return out
+
+
+def _csv_value(value: Any) -> Any:
+    if isinstance(value, (bool, np.bool_)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return "" if np.isnan(value) else f"{float(value):.6g}"
+    return value
