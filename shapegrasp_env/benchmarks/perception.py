@@ -9,6 +9,13 @@ box and a flat disk (``perception.synthetic.several_objects_scene``), then times
 ``PerceptionPipeline.detect`` on it, per stage. Set ``OMP_NUM_THREADS=1
 OPENBLAS_NUM_THREADS=1`` for the single-core figure (the script sets them if unset, before
 numpy is imported by the pipeline, but the dispatcher may already have imported numpy).
+
+The floor, measured in the same run after each frame: one bare numpy pass that reads every
+pixel the way the pipeline's first stage must (back-projection of the depth image to camera
+points, into preallocated arrays): ``floor_ms_per_frame`` (thread CPU time) and
+``floor_ratio`` = ``cpu_ms_per_frame / floor_ms_per_frame``. It is no bound the pipeline
+could reach, but a fixed amount of per-pixel work timed beside it, so the ratio moves less
+than the milliseconds when other jobs share the core; ``stages`` says where the time goes.
 """
 
 from __future__ import annotations
@@ -50,17 +57,21 @@ def run(args: argparse.Namespace) -> dict:
     pipe = PerceptionPipeline(config)
     for _ in range(args.warmup):
         pipe.detect(depth, intr, T)
-    totals, cpu, stages = [], [], {}
+    floor = _BackProjection(intr)
+    floor.run(depth)
+    totals, cpu, floors, stages = [], [], [], {}
     det = None
     for _ in range(args.frames):
         t0, c0 = time.perf_counter(), time.process_time()
         det = pipe.detect(depth, intr, T)
         totals.append((time.perf_counter() - t0) * 1e3)
         cpu.append((time.process_time() - c0) * 1e3)
+        floors.append(floor.run(depth) * 1e3)
         for k, v in det.timings_ms.items():
             stages.setdefault(k, []).append(v)
     ms = statistics.median(totals)
     cpu_ms = statistics.median(cpu)
+    floor_ms = statistics.median(floors)
     return {
         "hz": 1000.0 / ms,
         "ms_per_frame": ms,
@@ -69,6 +80,8 @@ def run(args: argparse.Namespace) -> dict:
         "cpu_ms_per_frame": cpu_ms,
         "cpu_hz": 1000.0 / cpu_ms,
         "stages": {k: statistics.median(v) for k, v in stages.items() if k != "total"},
+        "floor_ms_per_frame": floor_ms,
+        "floor_ratio": cpu_ms / floor_ms,
         "width": args.width,
         "height": args.height,
         "frames": args.frames,
@@ -76,3 +89,28 @@ def run(args: argparse.Namespace) -> dict:
         "strategies": sorted({p.strategy for p in det.pregrasps}) if det else [],
         "threads": os.environ.get("OMP_NUM_THREADS"),
     }
+
+
+class _BackProjection:
+    """The floor's work: camera points ``((u - cx) z / fx, (v - cy) z / fy, z)`` of every
+    pixel and the valid mask, in arrays made once (one read of the frame, four writes)."""
+
+    def __init__(self, intr) -> None:
+        import numpy as np
+
+        self.np = np
+        self.x = ((np.arange(intr.width) - intr.cx) / intr.fx).astype(np.float32)[None, :]
+        self.y = ((np.arange(intr.height) - intr.cy) / intr.fy).astype(np.float32)[:, None]
+        shape = (intr.height, intr.width)
+        self.points = np.empty((3, *shape), dtype=np.float32)
+        self.valid = np.empty(shape, dtype=bool)
+
+    def run(self, depth) -> float:
+        """Back-project ``depth``; the thread CPU seconds it took."""
+        np = self.np
+        c0 = time.thread_time()
+        np.multiply(depth, self.x, out=self.points[0])
+        np.multiply(depth, self.y, out=self.points[1])
+        np.copyto(self.points[2], depth)
+        np.greater(depth, 0, out=self.valid)
+        return time.thread_time() - c0
