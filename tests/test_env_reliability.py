@@ -278,3 +278,17 @@ def test_resting_off_the_support_says_what_happened(kind, pos, says) -> None:
     with pytest.raises(SettleError, match=f"^{says}"):
         _check_on_support(_RestingScene(kind, pos))
     _check_on_support(_RestingScene(kind, (0.62, 0.15, 0.55)))  # resting on it: no error
+
+
+def test_tripod_places_a_box_upright_by_default_and_random_only_when_asked() -> None:
+    # a box in a random orientation finds no rest on the tripod's small pad; the default env
+    # must still reset on it (upright), and "random" stays available (experiment A uses it)
+    assert scenario_config("tripod").placement == "upright"
+    assert scenario_config("table").placement == "random"
+    assert scenario_config("tripod", placement="random").placement == "random"
+    env = gym.make("shapegrasp_env:ShapeGrasp-Tripod-v0", fast=True, objects=("tea_box",))
+    try:
+        _, info = env.reset(seed=0)
+        assert info["objects"] == ["tea_box"]
+    finally:
+        env.close()

@@ -93,8 +93,16 @@ FAST_OVERRIDES: dict[str, Any] = {
 
 
 def scenario_config(scene: SceneKind, fast: bool = False, **overrides: Any) -> ScenarioConfig:
-    """The config of one env id with kwargs applied (unknown keys rejected, naming them)."""
-    config = from_mapping(ScenarioConfig, {"scene": scene})
+    """The config of one env id with kwargs applied (unknown keys rejected, naming them).
+
+    The tripod defaults to upright placements: on its small pad most boxes, mugs and fruit find
+    no resting pose in a uniformly random orientation, and an object that cannot be placed is
+    an error (never silently another object); ``placement="random"`` still asks for it.
+    """
+    defaults: dict[str, Any] = {"scene": scene}
+    if scene == "tripod":
+        defaults["placement"] = "upright"
+    config = from_mapping(ScenarioConfig, defaults)
     if fast:
         config = replace(config, FAST_OVERRIDES)
     return replace(config, overrides)
