@@ -104,6 +104,25 @@ def test_evaluate_loads_and_runs_the_trained_model(trained: Path, tmp_path: Path
     assert results["errors"] == 0 and results["invalid_actions"] == 0
 
 
+def test_a_second_live_run_into_the_same_folder_is_refused(tmp_path: Path, capsys) -> None:
+    import subprocess
+    import sys
+
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time\n"
+         "from shapegrasp_env.evaluation.runlock import run_lock\n"
+         f"with run_lock({str(tmp_path / 'run')!r}):\n"
+         "    print('held', flush=True); time.sleep(60)\n"],
+        stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        rc = train_main(["--config", str(SMOKE), "--out", str(tmp_path / "run")])
+        assert rc == 2 and str(holder.pid) in capsys.readouterr().err
+    finally:
+        holder.kill()
+        holder.wait()
+
+
 def test_timesteps_below_one_rollout_are_an_error_and_partial_rollouts_round_up(
     tmp_path: Path, capsys
 ) -> None:

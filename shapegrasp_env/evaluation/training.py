@@ -31,6 +31,7 @@ from shapegrasp_env.config import ConfigError, from_yaml, replace, to_dict
 from shapegrasp_env.envs.config import scenario_config
 from shapegrasp_env.envs.object_pool import ObjectPool
 from shapegrasp_env.evaluation.replay_eval import oracle_success, replay_success
+from shapegrasp_env.evaluation.runlock import run_lock
 from shapegrasp_env.evaluation.runner import ENV_IDS
 
 
@@ -335,6 +336,14 @@ def train(config: TrainConfig, out: str | Path, resume: bool = False,
     completes; an interrupt (Ctrl-C) saves ``model_interrupted.zip``. ``run.json`` records
     the provenance (command, git commit, versions, resolved configs).
     """
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {str(out)!r} exists and is not a folder")
+    with run_lock(out):  # a second live run into this folder is refused, naming this PID
+        return _train(config, out, resume, force)
+
+
+def _train(config: TrainConfig, out: Path, resume: bool, force: bool) -> Path:
     from shapegrasp_env.evaluation.provenance import run_provenance
 
     out = prepare_out(config, out, resume=resume, force=force)
