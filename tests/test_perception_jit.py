@@ -110,3 +110,15 @@ def test_ransac_fits_are_identical(monkeypatch, frame):
             assert np.array_equal(getattr(fa, name), getattr(fb, name)), name
         for k in fa.params:
             assert np.array_equal(fa.params[k], fb.params[k]), k
+
+
+def test_dilation_matches_maximum_filter():
+    from scipy.ndimage import maximum_filter
+
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        h, w = rng.integers(1, 40, 2)
+        mask = rng.random((h, w)) < 0.2 * rng.random()
+        half = int(rng.integers(0, 6))
+        got = jit.dilate_square(mask.view(np.uint8), half)
+        assert _identical(maximum_filter(mask, size=2 * half + 1), got), (h, w, half)

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import maximum_filter
 
+from shapegrasp_env.perception import jit
 from shapegrasp_env.perception.camera import CameraIntrinsics
 from shapegrasp_env.perception.config import PerceptionConfig
 from shapegrasp_env.perception.fitting import BatchFit, fit_cylinders, fit_planes, fit_spheres
@@ -191,9 +192,13 @@ def _grow(surface: SurfaceImage, seg: Segment, point: np.ndarray, normal: np.nda
     mask = np.zeros((r1 - r0, c1 - c0), dtype=bool)
     mask[rows - r0, cols - c0] = True
     size = 2 * grow_px + 1
-    grown = maximum_filter(mask, size=size)
     smooth = surface.has_normal[r0:r1, c0:c1] & (surface.curvature[r0:r1, c0:c1] < edge_curvature)
-    near_edge = maximum_filter(~smooth, size=size)
+    if jit.ENABLED:  # the same dilations, compiled
+        grown = jit.dilate_square(mask.view(np.uint8), grow_px)
+        near_edge = jit.dilate_square((~smooth).view(np.uint8), grow_px)
+    else:
+        grown = maximum_filter(mask, size=size)
+        near_edge = maximum_filter(~smooth, size=size)
     grown &= surface.valid[r0:r1, c0:c1] & (near_edge | mask)
     pts = surface.points[r0:r1, c0:c1][grown].astype(np.float64)
     on_plane = np.abs((pts - point) @ normal) < tau

@@ -51,23 +51,27 @@ def min_enclosing_circle(xy: np.ndarray) -> tuple[np.ndarray, float]:
     ys = [float(y) for y in xy[:, 1]]
     hypot = math.hypot
     cx, cy, r = xs[0], ys[0], 0.0
+    lim = r * (1 + 1e-9) + 1e-15  # the containment tolerance, updated with r
     for i in range(1, len(xs)):
         xi, yi = xs[i], ys[i]
-        if hypot(xi - cx, yi - cy) <= r * (1 + 1e-9) + 1e-15:
+        if hypot(xi - cx, yi - cy) <= lim:
             continue
         cx, cy, r = xi, yi, 0.0
+        lim = 1e-15
         for j in range(i):
             xj, yj = xs[j], ys[j]
-            if hypot(xj - cx, yj - cy) <= r * (1 + 1e-9) + 1e-15:
+            if hypot(xj - cx, yj - cy) <= lim:
                 continue
             cx, cy = (xi + xj) / 2, (yi + yj) / 2
             r = hypot(xi - cx, yi - cy)
+            lim = r * (1 + 1e-9) + 1e-15
             for k in range(j):
-                if hypot(xs[k] - cx, ys[k] - cy) <= r * (1 + 1e-9) + 1e-15:
+                if hypot(xs[k] - cx, ys[k] - cy) <= lim:
                     continue
                 cc = _circumcircle((xi, yi), (xj, yj), (xs[k], ys[k]))
                 if cc is not None:
                     (cx, cy), r = cc
+                    lim = r * (1 + 1e-9) + 1e-15
     return np.array((cx, cy), dtype=float), float(r)
 
 

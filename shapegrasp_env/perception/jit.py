@@ -330,3 +330,24 @@ def plane_inlier_counts(px, py, pz, nx, ny, nz, p0, n0, tau, cos_t):
                     n_in += 1
             out[s, k] = n_in
     return out
+
+
+@_compile
+def dilate_square(mask, half):
+    """``scipy.ndimage.maximum_filter(mask, size=2 * half + 1)`` of a 2-D uint8 0/1 mask
+    (its 'reflect' border adds nothing to a maximum: the window's part inside the image)."""
+    h, w = mask.shape
+    rows = np.zeros((h, w), np.uint8)
+    for r in range(h):
+        for c in range(w):
+            if mask[r, c]:
+                lo, hi = max(c - half, 0), min(c + half + 1, w)
+                for x in range(lo, hi):
+                    rows[r, x] = 1
+    out = np.zeros((h, w), np.uint8)
+    for r in range(h):
+        lo, hi = max(r - half, 0), min(r + half + 1, h)
+        for y in range(lo, hi):
+            for c in range(w):
+                out[r, c] |= rows[y, c]
+    return out.view(np.bool_)
