@@ -22,7 +22,7 @@ from typing import Any, Literal
 import gymnasium as gym
 import numpy as np
 import yaml
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 
 from policies import make_policy
 from policies.learned import CandidateObservation, with_observation_space
@@ -231,7 +231,6 @@ class _EnvFactory:
 
 
 def _callbacks(config: TrainConfig, out: Path, eval_callback: Any) -> list[Any]:
-    from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
     from tqdm import tqdm
 
     class Progress(BaseCallback):
@@ -277,8 +276,8 @@ def _callbacks(config: TrainConfig, out: Path, eval_callback: Any) -> list[Any]:
     return [
         Progress(),
         GraspStats(),
-        CheckpointCallback(max(1, config.checkpoint_freq // per_env), str(out / "checkpoints"),
-                           name_prefix="model"),
+        _Checkpoint(max(1, config.checkpoint_freq // per_env), str(out / "checkpoints"),
+                    name_prefix="model"),
         *([eval_callback] if eval_callback is not None else []),
     ]
 
@@ -487,6 +486,15 @@ def _save(model: Any, venv: Any, path: Path) -> Path:
     with _env_space(model, venv):
         model.save(str(path))
     return path
+
+
+class _Checkpoint(CheckpointCallback):
+    """SB3's checkpoints, saved as ``model.zip`` is (the env's own observation space)."""
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.save_freq == 0:
+            _save(self.model, self.training_env, Path(self._checkpoint_path(extension="zip")))
+        return True
 
 
 class _ReplayValidation(BaseCallback):
