@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from shapegrasp_env.envs import clutter_layouts
 from shapegrasp_env.envs.config import ScenarioConfig
 from shapegrasp_env.sim import placement
 from shapegrasp_env.sim.generator import generate_objects
@@ -70,7 +71,14 @@ class ObjectPool:
     def choose(
         self, kind: str, rng: np.random.Generator, options: dict[str, Any], config: ScenarioConfig
     ) -> list[ObjectSpec]:
-        """The episode's objects: those named in ``options["object"]``, else drawn from ``rng``."""
+        """The episode's objects: those named in ``options["object"]``, else drawn from ``rng``
+        (clutter with ``options["layout"]``: the layout's objects, envs/clutter_layouts.py)."""
+        if kind == "clutter" and options.get("layout") is not None:
+            if options.get("object") is not None:
+                raise ValueError("options['layout'] fixes the objects: do not give 'object' too")
+            return [self.by_name(n) for n in clutter_layouts.layout_objects(options["layout"])]
+        if options.get("layout") is not None:
+            raise ValueError(f"options['layout'] is for the clutter scenario, not {kind!r}")
         if kind == "clutter":
             return self._choose_many(rng, options.get("object"), config.clutter_objects)
         name = options.get("object")
@@ -94,6 +102,8 @@ class ObjectPool:
         """
         chosen = self.choose(kind, rng, options, config) if objects is None else list(objects)
         mode = options.get("placement", config.placement)
+        if kind == "clutter" and options.get("layout") is not None:
+            return clutter_layouts.paper_layout({o.name: o for o in chosen})
         if kind == "clutter":
             # Another arrangement of the same objects when one does not fit around the site.
             for attempt in range(CLUTTER_DRAWS):

@@ -125,18 +125,20 @@ class ShapeGraspEnv(gym.Env):
 
         ``options`` (all optional): ``object`` (a name in the object set; clutter: a list),
         ``placement`` ("upright", "lying", "random"), ``quat`` (w, x, y, z object orientation,
-        overrides placement; single-object scenes only), ``viewpoint`` (starting index).
+        overrides placement; single-object scenes only), ``viewpoint`` (starting index),
+        ``layout`` (clutter only: a named arrangement, ``"paper"`` = the paper's Fig. 10/11
+        scene, envs/clutter_layouts.py).
         """
         # Until this reset has returned, step() refuses (a reset that raises leaves no episode).
         self._ready = False
         self._episode_end = None
         super().reset(seed=seed)
         options = dict(options or {})
-        unknown = set(options) - {"object", "placement", "quat", "viewpoint"}
+        unknown = set(options) - {"object", "placement", "quat", "viewpoint", "layout"}
         if unknown:
             raise ValueError(
                 f"unknown reset option(s) {sorted(unknown)}; valid: object, "
-                "placement, quat, viewpoint"
+                "placement, quat, viewpoint, layout"
             )
         start = self._start_viewpoint(options.get("viewpoint", 0))
         t0 = time.perf_counter()
