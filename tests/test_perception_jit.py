@@ -75,7 +75,7 @@ def test_detections_are_identical(monkeypatch, frame):
 
 def test_kernel_cache_is_on():
     """Compiled once, loaded from disk by later processes (``cache=True``)."""
-    for kernel in (jit.surface_moments, jit.surface_normals, jit.segment_labels):
+    for kernel in (jit.surface_normals, jit.segment_labels, jit.plane_inlier_counts):
         assert kernel._cache.__class__.__name__ != "NullCache", kernel
 
 

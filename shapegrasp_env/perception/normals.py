@@ -156,6 +156,27 @@ def symmetric_eig_min(a00, a01, a02, a11, a12, a22):
     return np.maximum(lam_min, 0.0), vec, trace
 
 
+def _moments(points: np.ndarray, valid: np.ndarray, ref: np.ndarray,
+             window_px: int) -> np.ndarray:
+    """(10, H, W) box means of the channels weight, x, y, z, xx, xy, xz, yy, yz, zz (in that
+    order; coordinates relative to ``ref``), each channel written straight into the
+    zero-padded buffer the box sums read."""
+    h, w = valid.shape
+    k = window_px // 2
+    weight = valid.astype(np.float32)
+    centred = [(points[..., i] - ref[i]) * weight for i in range(3)]
+    padded = np.zeros((h + 2 * k, w + 2 * k), dtype=np.float32)
+    core = padded[k:k + h, k:k + w]
+    ch = np.empty((10, h, w), dtype=np.float32)
+    for c, channel in enumerate([weight, *centred]):
+        core[...] = channel
+        _padded_box_mean(padded, window_px, ch[c])
+    for c, (i, j) in enumerate(_PAIRS):
+        np.multiply(centred[i], centred[j], out=core)
+        _padded_box_mean(padded, window_px, ch[4 + c])
+    return ch
+
+
 def estimate_surface(points: np.ndarray, valid: np.ndarray, window_px: int,
                      min_valid_fraction: float) -> SurfaceImage:
     """Normals and surface variation of every pixel from its ``window_px`` box of points.
@@ -172,21 +193,9 @@ def estimate_surface(points: np.ndarray, valid: np.ndarray, window_px: int,
     # centre coordinates on a coarse mean: keeps E[xx] - E[x]^2 well conditioned in float32
     sub = points[::8, ::8][valid[::8, ::8]]
     ref = sub.mean(axis=0) if len(sub) else np.zeros(3, np.float32)
-    if jit.ENABLED:  # the same values, compiled (see perception.jit)
-        return _estimate_surface_jit(points, valid, ref, window_px, min_valid_fraction)
-    # box means of the channels weight, x, y, z, xx, xy, xz, yy, yz, zz (in that order),
-    # each channel written straight into the zero-padded buffer the box sums read
-    weight = valid.astype(np.float32)
-    centred = [(points[..., i] - ref[i]) * weight for i in range(3)]
-    padded = np.zeros((h + 2 * k, w + 2 * k), dtype=np.float32)
-    core = padded[k:k + h, k:k + w]
-    ch = np.empty((10, h, w), dtype=np.float32)
-    for c, channel in enumerate([weight, *centred]):
-        core[...] = channel
-        _padded_box_mean(padded, window_px, ch[c])
-    for c, (i, j) in enumerate(_PAIRS):
-        np.multiply(centred[i], centred[j], out=core)
-        _padded_box_mean(padded, window_px, ch[4 + c])
+    ch = _moments(points, valid, ref, window_px)
+    if jit.ENABLED:  # the per-pixel stage below, compiled (see perception.jit)
+        return _surface_jit(ch, points, valid, k, min_valid_fraction)
     # everything below on the interior rows k .. h - k, as contiguous runs of flat pixels
     # (contiguous 1-D operations are several times faster than on 2-D views); the k columns
     # at either end of each row are outside the interior: computed, then masked
@@ -237,19 +246,18 @@ def estimate_surface(points: np.ndarray, valid: np.ndarray, window_px: int,
                         has_normal=has)
 
 
-def _estimate_surface_jit(points: np.ndarray, valid: np.ndarray, ref: np.ndarray,
-                          window_px: int, min_valid_fraction: float) -> SurfaceImage:
-    """``estimate_surface`` by the compiled kernels: the same operations in the same order."""
+def _surface_jit(ch: np.ndarray, points: np.ndarray, valid: np.ndarray, k: int,
+                 min_valid_fraction: float) -> SurfaceImage:
+    """``estimate_surface``'s per-pixel stage by the compiled kernel: the same operations in
+    the same order."""
     h, w = valid.shape
-    k = window_px // 2
-    points = np.ascontiguousarray(points, dtype=np.float32)
-    valid = np.ascontiguousarray(valid, dtype=bool)
-    ch = jit.surface_moments(points, valid, np.asarray(ref, np.float32), window_px)
+    flat_points = np.ascontiguousarray(points, dtype=np.float32).reshape(-1, 3)
+    flat_valid = np.ascontiguousarray(valid, dtype=bool).reshape(-1)
     has = np.zeros(h * w, dtype=bool)
     curvature = np.full(h * w, np.inf, dtype=np.float32)
     normal = np.zeros((h * w, 3), dtype=np.float32)
     # numpy compares a float32 array with a Python float in float32
-    jit.surface_normals(ch.reshape(10, -1), points.reshape(-1, 3), valid.reshape(-1), h, w, k,
+    jit.surface_normals(ch.reshape(10, -1), flat_points, flat_valid, h, w, k,
                         np.float32(min_valid_fraction), has, curvature, normal)
     return SurfaceImage(points=points, valid=valid, normals=normal.reshape(h, w, 3),
                         curvature=curvature.reshape(h, w), has_normal=has.reshape(h, w))
