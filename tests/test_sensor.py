@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import os
 
 import mujoco
 import numpy as np
@@ -375,16 +374,15 @@ def test_sensor_setup_is_linear_in_the_mesh_size() -> None:
 
 @contextlib.contextmanager
 def _jit(flag: str):
-    """``SHAPEGRASP_JIT`` set to ``flag`` inside the block (read by the sensor at each call)."""
-    before = os.environ.get("SHAPEGRASP_JIT")
-    os.environ["SHAPEGRASP_JIT"] = flag
+    """The sensor's compiled kernels on ("1") or off ("0") inside the block."""
+    from shapegrasp_env.sim import sensor_jit
+
+    before = sensor_jit.ENABLED
+    sensor_jit.ENABLED = flag == "1" and sensor_jit.AVAILABLE
     try:
         yield
     finally:
-        if before is None:
-            del os.environ["SHAPEGRASP_JIT"]
-        else:
-            os.environ["SHAPEGRASP_JIT"] = before
+        sensor_jit.ENABLED = before
 
 
 def test_projector_shadow_and_edge_band_match_their_definitions() -> None:

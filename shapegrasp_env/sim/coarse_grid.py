@@ -157,7 +157,7 @@ class CoarseGrid:
         plane = np.abs((cd * np.einsum("ij,ij->i", cn, vec_c)).astype(f32))
         full, tmp, depth, cos = self._images
         far = f32(self.max_range)
-        if sensor_jit.enabled():
+        if sensor_jit.ENABLED:
             sensor_jit.interpolate_planes(
                 inv, self._bi, self._bj, self._wv0, self._wv1, self._wu0, self._wu1, plane,
                 self._c00, self._rinv, far, depth, cos,
@@ -173,7 +173,7 @@ class CoarseGrid:
             z[z > far] = 0.0
             depth[pix] = z
             cos[pix] = self._cos(normals, vec, rinv)
-        if not sensor_jit.enabled():  # (the kernel leaves no z beyond the max range)
+        if not sensor_jit.ENABLED:  # (the kernel leaves no z beyond the max range)
             np.copyto(depth, f32(0.0), where=np.greater(depth, far, out=self._mask))
         gid_sets = ((corners, cg), (need, ng))
         return CastImage(depth, cos, corners.size + need.size, cg, self._c00, gid_sets)

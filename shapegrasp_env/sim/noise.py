@@ -121,7 +121,7 @@ def projector_shadow(
     shadowed pixel, and only they are scanned. ``work``: reuse its arrays (the result is one).
     """
     work = work or Workspace()
-    if sensor_jit.enabled() and z.dtype == np.float32:
+    if sensor_jit.ENABLED and z.dtype == np.float32:
         shadow = work.get("shadow", z.shape, bool)
         z = np.ascontiguousarray(z)
         sensor_jit.projector_shadow(z, np.float32(fx * baseline_m), side < 0, shadow)
@@ -173,7 +173,7 @@ def edge_band(z: np.ndarray, threshold: float, work: Workspace | None = None) ->
     ``work``: reuse its arrays (the result is one)."""
     work = work or Workspace()
     band = work.get("band", z.shape, bool)
-    if sensor_jit.enabled() and z.dtype == np.float32:
+    if sensor_jit.ENABLED and z.dtype == np.float32:
         sensor_jit.edge_band(np.ascontiguousarray(z), np.float32(threshold), band)
         return band
     band[:] = False
@@ -275,7 +275,7 @@ class DepthNoise:
         # Axial noise and quantization, dense over the image (cheaper than gathering the valid).
         valid = np.greater(zf, 0, out=work.get("valid", n, bool))
         theta = np.arccos(np.minimum(cf, np.float32(1.0), out=cf), out=cf)
-        if sensor_jit.enabled():
+        if sensor_jit.ENABLED:
             zq, keep, at_risk = np.empty(n, np.float32), work.get("keep", n, bool), valid
             sensor_jit.axial_quantize(
                 zf, theta, standard_normals(rng, n, work), self._consts,

@@ -20,11 +20,8 @@ except ImportError:  # pragma: no cover - depends on the installation
     numba = None
 
 AVAILABLE = numba is not None
-
-
-def enabled() -> bool:
-    """Use the kernels? Read at every call, so tests can switch between the two paths."""
-    return AVAILABLE and os.environ.get("SHAPEGRASP_JIT", "1") != "0"
+# read by the callers at every call, so tests can switch between the two paths
+ENABLED = AVAILABLE and os.environ.get("SHAPEGRASP_JIT", "1") != "0"
 
 
 def _compile(fn):
