@@ -63,6 +63,7 @@ def test_summary_counts_rates_and_the_firing_force() -> None:
     assert cell["premature_rate"] == 0.5
     assert cell["success_rate_premature"] == 0.0 and cell["success_rate_clean"] == 1.0
     assert cell["touching"] == {"object": 3, "environment": 0, "nothing": 3}
+    assert cell["fired_at_min"] == cell["fired_at_max"] == pytest.approx(0.12)
     assert s["cells"]["cylindrical"]["0.1"]["premature_fingers"] == 1
     assert s["skipped"] == 1 and s["trials"] == 4
     assert s["firing"]["force_over_threshold_median"] == pytest.approx(1.2)

@@ -210,14 +210,17 @@ def run_experiment(env: gym.Env, objects: Sequence[tuple[str, str, int]],
 
 def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """Per preshape and torque: trials, premature-breakaway trials and their rate, successes,
-    success with and without a premature breakaway; and the force the check fired at."""
+    success with and without a premature breakaway, the range of inner forces the check fired
+    at (``fired_at_min``/``max``); over all: the fired force over the threshold and its rise
+    per control period."""
     trials = [r for r in records if "skipped" not in r]
     cells: dict[str, dict[str, dict[str, Any]]] = {}
     for r in trials:
         cell = cells.setdefault(r["preshape"], {}).setdefault(f"{r['torque']:g}", {
             "torque": r["torque"], "trials": 0, "premature": 0, "successes": 0,
             "successes_premature": 0, "successes_clean": 0, "premature_fingers": 0,
-            "breakaways": 0, "touching": {"object": 0, "environment": 0, "nothing": 0}})
+            "breakaways": 0, "touching": {"object": 0, "environment": 0, "nothing": 0},
+            "fired_at": []})
         cell["trials"] += 1
         pre = r["premature_fingers"] > 0
         cell["premature"] += int(pre)
@@ -228,6 +231,7 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
             if v["broke_away"]:
                 cell["breakaways"] += 1
                 cell["touching"][v["touching"]] += 1
+                cell["fired_at"].append(v["inner_force"])
     for per_torque in cells.values():
         for c in per_torque.values():
             c["premature_rate"] = c["premature"] / c["trials"]
@@ -236,6 +240,9 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
             c["success_rate_premature"] = (c["successes_premature"] / c["premature"]
                                            if c["premature"] else None)
             c["success_rate_clean"] = c["successes_clean"] / clean if clean else None
+            fired = c.pop("fired_at")
+            c["fired_at_min"] = float(min(fired)) if fired else None  # N m, at the check
+            c["fired_at_max"] = float(max(fired)) if fired else None
     ratios = [v["inner_force"] / r["torque"] for r in trials for v in r["fingers"].values()
               if v["broke_away"]]
     steps = [v["force_step"] for r in trials for v in r["fingers"].values()

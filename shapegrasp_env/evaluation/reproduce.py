@@ -26,7 +26,7 @@ from shapegrasp_env.evaluation.episodes import EpisodeSpec
 from shapegrasp_env.evaluation.report import ci, pct, write_run_outputs
 from shapegrasp_env.evaluation.runlock import run_lock
 from shapegrasp_env.evaluation.runner import RunSpec, run_episodes
-from shapegrasp_env.evaluation.stats import rate, wilson
+from shapegrasp_env.evaluation.stats import bootstrap_over_clusters, mcnemar_exact, rate, wilson
 from shapegrasp_env.evaluation.summary import summarize
 
 # The paper's Fig. 5 shows its test objects without naming them all; these are our choices
@@ -217,8 +217,11 @@ def _strategy_report(folder: Path, exp: str, title: str, objects: Sequence[str],
     table = []
     grasped_by: dict[str, set[str]] = defaultdict(set)
     reasons: dict[str, Counter[str]] = defaultdict(Counter)
+    outcomes: dict[str, dict[str, bool]] = {}
     for strategy, (results, records) in runs.items():
         cells: dict[str, dict[str, int]] = {}
+        outcomes[strategy] = {str(r["index"]): bool(r["success"]) for r in records
+                              if "error" not in r}
         for r in records:
             if "error" in r:
                 continue
@@ -233,12 +236,18 @@ def _strategy_report(folder: Path, exp: str, title: str, objects: Sequence[str],
                 if d["kind"] == "grasp" and not d["success"]:
                     reasons[obj][f"{strategy}:{d['reason']}"] += 1
         rows[strategy] = cells
+        # trials of one object are not independent (5 orientations / viewpoints of one shape):
+        # intervals that resample objects, beside the Wilson ones that treat trials as such
+        by_trials = [(c["successes"], c["trials"]) for c in cells.values()]
+        by_predicted = [(c["successes"], c["predicted"]) for c in cells.values()]
         n, p, s = results["episodes"], results["predicted"], results["successes"]
         table.append({"strategy": strategy, "trials": n, "predicted": p, "successes": s,
                       "predicted_rate": rate(p, n), "success_rate": rate(s, n),
                       "ci95": list(wilson(s, n)),
                       "success_given_predicted": rate(s, p),
                       "ci95_given_predicted": list(wilson(s, p)),
+                      "ci95_objects": list(bootstrap_over_clusters(by_trials)),
+                      "ci95_objects_given_predicted": list(bootstrap_over_clusters(by_predicted)),
                       "errors": results["errors"], "failure_reasons": results["failure_reasons"]})
     fig = figures.strategy_rows(rows, list(objects), folder / "figures" / "fig_strategies.png",
                                 f"{exp}: {title}\npredicted (light) / succeeded (dark)")
@@ -252,11 +261,13 @@ def _strategy_report(folder: Path, exp: str, title: str, objects: Sequence[str],
              f"`{json.dumps(next(iter(runs.values()))[0]['env_kwargs'])}`; base seed "
              f"{opts.seed}.", "",
              "| strategy | trials | predicted | succeeded | success when predicted | 95 % Wilson "
-             "| success overall | errors |", "|---|---|---|---|---|---|---|---|"]
+             "| 95 % over objects | success overall | errors |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for t in table:
         lines.append(f"| {t['strategy']} | {t['trials']} | {t['predicted']} "
                      f"({pct(t['predicted_rate'])}) | {t['successes']} | "
                      f"{pct(t['success_given_predicted'])} | {ci(t['ci95_given_predicted'])} | "
+                     f"{ci(t['ci95_objects_given_predicted'])} | "
                      f"{pct(t['success_rate'])} | {t['errors']} |")
     lines += ["", f"![strategies]({fig.relative_to(folder).as_posix()})", "",
               "## Objects no strategy grasped", ""]
@@ -277,7 +288,8 @@ def _strategy_report(folder: Path, exp: str, title: str, objects: Sequence[str],
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "report.md").write_text("\n".join(lines) + "\n")
     summary = {"experiment": exp, "title": title, "objects": list(objects), "strategies": table,
-               "never_grasped": never, "never_predicted": never_predicted}
+               "never_grasped": never, "never_predicted": never_predicted,
+               "outcomes": outcomes}
     (folder / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
 
@@ -300,7 +312,41 @@ def ablation_report(out: Path, with_refine: dict[str, Any], without: dict[str, A
     n = sum(t["trials"] for t in with_refine["strategies"])
     m = sum(t["trials"] for t in without["strategies"])
     lines += ["", f"All strategies: {tot_w}/{n} with, {tot_o}/{m} without refinement."]
+    paired = paired_ablation(with_refine.get("outcomes", {}), without.get("outcomes", {}))
+    if paired:
+        lines += ["", "Paired (the same trial with and without the refinement; two-sided exact "
+                  "McNemar test on the trials only one of the two grasped):", "",
+                  "| strategy | paired trials | both | only with | only without | neither | "
+                  "McNemar p |", "|---|---|---|---|---|---|---|"]
+        lines += [f"| {k} | {c['pairs']} | {c['both']} | {c['only_a']} | {c['only_b']} | "
+                  f"{c['neither']} | {c['mcnemar_p']:.3g} |" for k, c in paired.items()]
     (out / "ablation_refinement.md").write_text("\n".join(lines) + "\n")
+    (out / "ablation_refinement.json").write_text(json.dumps(paired, indent=1))
+
+
+def paired_ablation(with_refine: dict[str, dict[str, bool]],
+                    without: dict[str, dict[str, bool]]) -> dict[str, dict[str, Any]]:
+    """Per strategy and pooled ("all"): the trials (episode indices) both runs finished, how
+    many only one of them grasped, and the two-sided exact McNemar p of that split."""
+    out: dict[str, dict[str, Any]] = {}
+    pooled = [0, 0, 0, 0]  # pairs, both, only with, only without
+    for strategy in with_refine:
+        a, b = with_refine[strategy], without.get(strategy, {})
+        keys = sorted(a.keys() & b.keys())
+        both = sum(a[k] and b[k] for k in keys)
+        only_a = sum(a[k] and not b[k] for k in keys)
+        only_b = sum(b[k] and not a[k] for k in keys)
+        out[strategy] = {"pairs": len(keys), "both": both, "only_a": only_a, "only_b": only_b,
+                         "neither": len(keys) - both - only_a - only_b,
+                         "mcnemar_p": mcnemar_exact(only_a, only_b)}
+        for i, v in enumerate((len(keys), both, only_a, only_b)):
+            pooled[i] += v
+    if out:
+        n, both, only_a, only_b = pooled
+        out["all"] = {"pairs": n, "both": both, "only_a": only_a, "only_b": only_b,
+                      "neither": n - both - only_a - only_b,
+                      "mcnemar_p": mcnemar_exact(only_a, only_b)}
+    return out
 
 
 def reproduce(opts: ReproduceOptions) -> dict[str, Any]:
