@@ -161,6 +161,20 @@ def forward_palm(scene, q: np.ndarray, site: str = "palm") -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------- control
+def _make_inv() -> Callable[[np.ndarray], np.ndarray]:
+    """Inverse of a small non-singular matrix: numpy's own LAPACK gufunc behind
+    ``np.linalg.inv`` (the same numbers) without that wrapper's per-call checks and
+    ``errstate`` context, about half of its cost on a 6x6 matrix; ``np.linalg.inv`` itself
+    where a numpy build lacks it."""
+    gufunc = getattr(getattr(np.linalg, "_umath_linalg", None), "inv", None)
+    if gufunc is None:
+        return np.linalg.inv
+    return lambda a: gufunc(a, signature="d->d")
+
+
+_inv = _make_inv()
+
+
 class ArmController:
     """Writes the arm's joint torques each control step from a joint or task-space target."""
 
@@ -170,9 +184,15 @@ class ArmController:
         m = scene.model
         self.nsub = max(1, round(1.0 / (self.config.control_hz * m.opt.timestep)))
         self.dt = self.nsub * m.opt.timestep
-        self._jacp = np.zeros((3, m.nv))
-        self._jacr = np.zeros((3, m.nv))
+        # task-space buffers, reused every update (the law runs at the control rate)
+        self._J = np.zeros((6, m.nv))
+        self._jacp, self._jacr = self._J[:3], self._J[3:]  # views: mj_jacSite writes into J
         self._Minv_JT = np.zeros((6, m.nv))
+        self._reg = 1e-6 * np.eye(6)
+        self._e = np.zeros(6)
+        self._quats = np.zeros((3, 4))  # target, current (negated), error
+        self._gains_for: float | None = None
+        self._kp = self._kd = np.zeros(6)
         # diagonal of the CSR mass matrix data.M: last entry of each (lower-triangular) row
         self._mdiag = (m.M_rowadr + m.M_rownnz - 1)[scene.arm_dofadr]
         self.mode = "joint"
@@ -194,30 +214,44 @@ class ArmController:
     def update(self) -> None:
         """Compute and write the arm torques for the current state and target."""
         s, m, d = self.scene, self.scene.model, self.scene.data
-        cfg = self.config
-        q = d.qpos[s.arm_qadr]
-        qd = d.qvel[s.arm_dofadr]
         if self.mode == "joint":
+            cfg = self.config
+            q = d.qpos[s.arm_qadr]
+            qd = d.qvel[s.arm_dofadr]
             w = 2.0 * math.pi * cfg.joint_freq_hz
             Mdiag = d.M[self._mdiag]
             tau = Mdiag * (w * w * (self.q_d - q) + 2.0 * cfg.damping_ratio * w * (self.qd_d - qd))
         else:
-            mujoco.mj_jacSite(m, d, self._jacp, self._jacr, s.palm_site)
-            J = np.vstack([self._jacp, self._jacr])
-            mujoco.mj_solveM(m, d, self._Minv_JT, J)
-            A = J @ self._Minv_JT.T
-            Lam = np.linalg.inv(A + 1e-6 * np.eye(6))
-            e = pose_error(self.T_d, d.site_xpos[s.palm_site],
-                           d.site_xmat[s.palm_site].reshape(3, 3))
-            v = J @ d.qvel
-            k = self.stiffness_scale
+            tau = self._task_torques(m, d, s.palm_site)[s.arm_dofadr]
+        d.ctrl[s.arm_act] = tau
+
+    def _task_torques(self, m: mujoco.MjModel, d: mujoco.MjData, site: int) -> np.ndarray:
+        """``J^T Lambda (kp e - kd v)`` over all dofs, on preallocated buffers (the same
+        operations, in the same order, as ``pose_error`` and the formula: identical numbers)."""
+        J, Minv_JT = self._J, self._Minv_JT
+        mujoco.mj_jacSite(m, d, self._jacp, self._jacr, site)
+        mujoco.mj_solveM(m, d, Minv_JT, J)
+        Lam = _inv(J @ Minv_JT.T + self._reg)
+        e, quats, T_d = self._e, self._quats, self.T_d
+        np.subtract(T_d[:3, 3], d.site_xpos[site], out=e[:3])
+        qt, q, qe = quats[0], quats[1], quats[2]
+        mujoco.mju_mat2Quat(qt, np.ascontiguousarray(T_d[:3, :3]).ravel())
+        mujoco.mju_mat2Quat(q, d.site_xmat[site])
+        mujoco.mju_negQuat(q, q)
+        mujoco.mju_mulQuat(qe, qt, q)
+        if qe[0] < 0:
+            qe *= -1.0
+        mujoco.mju_quat2Vel(e[3:], qe, 1.0)
+        v = J @ d.qvel
+        if self._gains_for != self.stiffness_scale:
+            cfg, k = self.config, self.stiffness_scale
             wp = 2.0 * math.pi * cfg.task_freq_hz
             wr = 2.0 * math.pi * cfg.task_rot_freq_hz
-            kp = np.array([wp * wp] * 3 + [wr * wr] * 3) * k
-            kd = 2.0 * cfg.damping_ratio * np.sqrt(kp)
-            F = Lam @ (kp * e - kd * v)
-            tau = (J.T @ F)[s.arm_dofadr]
-        d.ctrl[s.arm_act] = tau
+            self._kp = np.array([wp * wp] * 3 + [wr * wr] * 3) * k
+            self._kd = 2.0 * cfg.damping_ratio * np.sqrt(self._kp)
+            self._gains_for = k
+        F = Lam @ (self._kp * e - self._kd * v)
+        return J.T @ F
 
 
 def min_jerk(s: float) -> tuple[float, float]:

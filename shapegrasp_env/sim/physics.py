@@ -8,6 +8,8 @@ no longer finite, so a trial reports ``sim_error`` instead of a result from a re
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
@@ -49,4 +51,7 @@ def step(model: mujoco.MjModel, data: mujoco.MjData, nstep: int = 1) -> None:
     if data.time < t0:
         raise SimulationError(
             f"simulation was reset (time went from {t0:.3f}s to {data.time:.3f}s)")
-    check_state(model, data)
+    # the common case in a few microseconds; check_state names what went wrong
+    if (data.warning.number.any() or not math.isfinite(data.qpos.sum())
+            or not math.isfinite(data.qvel.sum())):
+        check_state(model, data)
