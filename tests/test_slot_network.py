@@ -107,7 +107,8 @@ def test_replay_training_learns_to_pick_the_slot_that_held(trained) -> None:
                                             seed=99))
     result = replay_success(model, ReplayEnv(test))
     assert result["success_rate"] > 0.6, result
-    assert record["steps_per_s"] > 100  # replay: no physics (thousands when the CPU is free)
+    # replay: no physics; per CPU second, so a busy machine does not fail it
+    assert record["steps_per_cpu_s"] > 200
 
 
 def test_plain_sb3_contrib_loads_the_model_in_a_fresh_process(trained, tmp_path) -> None:
