@@ -106,6 +106,15 @@ def solve_ik(scene, world_T_target: np.ndarray, site: str = "palm",
     q_ref = scene.arm_q if q_ref is None else np.asarray(q_ref, dtype=float)
     jacp = np.zeros((3, m.nv))
     jacr = np.zeros((3, m.nv))
+    # per-iteration buffers; the same operations as pose_error / np.linalg (same numbers; J
+    # stays a fresh array: J @ J.T on a reused 6x6 buffer differed from it in the last bit)
+    err, quats = np.empty(6), np.empty((3, 4))
+    reg = 1e-3 * np.eye(6)
+    qt, qc, qe = quats
+    mujoco.mju_mat2Quat(qt, np.ascontiguousarray(T[:3, :3]).ravel())
+    p_target, dofs, qadr = T[:3, 3], scene.arm_dofadr, scene.arm_qadr
+    err_p, err_r = err[:3], err[3:]
+    site_xpos, site_xmat = d.site_xpos[site_id], d.site_xmat[site_id]
     best, best_dist = None, math.inf
     found = 0
     for k, seed in enumerate((q_ref, *IK_SEEDS)):
@@ -114,27 +123,34 @@ def solve_ik(scene, world_T_target: np.ndarray, site: str = "palm",
         q = np.clip(np.asarray(seed, dtype=float), lo, hi)
         best_err, stalled = math.inf, 0
         for _ in range(max_iter):
-            d.qpos[scene.arm_qadr] = q
+            d.qpos[qadr] = q
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)
-            err = pose_error(T, d.site_xpos[site_id], d.site_xmat[site_id].reshape(3, 3))
-            if np.linalg.norm(err[:3]) < tol_pos and np.linalg.norm(err[3:]) < tol_rot:
+            np.subtract(p_target, site_xpos, out=err_p)
+            mujoco.mju_mat2Quat(qc, site_xmat)
+            mujoco.mju_negQuat(qc, qc)
+            mujoco.mju_mulQuat(qe, qt, qc)
+            if qe[0] < 0:
+                qe *= -1.0
+            mujoco.mju_quat2Vel(err_r, qe, 1.0)
+            norm_p, norm_r = math.sqrt(err_p.dot(err_p)), math.sqrt(err_r.dot(err_r))
+            if norm_p < tol_pos and norm_r < tol_rot:
                 found += 1
                 dist = float(np.abs(q - q_ref).sum())
                 if dist < best_dist:
                     best, best_dist = q.copy(), dist
                 break
             # give up on a seed that stopped improving (stuck at a joint limit / out of reach)
-            e_norm = float(np.linalg.norm(err[:3]) + 0.1 * np.linalg.norm(err[3:]))
+            e_norm = norm_p + 0.1 * norm_r
             stalled = 0 if e_norm < 0.98 * best_err else stalled + 1
             best_err = min(best_err, e_norm)
             if stalled > 8:
                 break
             mujoco.mj_jacSite(m, d, jacp, jacr, site_id)
-            J = np.vstack([jacp[:, scene.arm_dofadr], jacr[:, scene.arm_dofadr]])
-            err[:3] = np.clip(err[:3], -0.2, 0.2)
-            err[3:] = np.clip(err[3:], -0.5, 0.5)
-            dq = J.T @ np.linalg.solve(J @ J.T + 1e-3 * np.eye(6), err)
+            J = np.vstack([jacp[:, dofs], jacr[:, dofs]])
+            np.clip(err_p, -0.2, 0.2, out=err_p)
+            np.clip(err_r, -0.5, 0.5, out=err_r)
+            dq = J.T @ _solve(J @ J.T + reg, err)
             q = np.clip(q + dq, lo, hi)
     return best
 
@@ -161,18 +177,19 @@ def forward_palm(scene, q: np.ndarray, site: str = "palm") -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------- control
-def _make_inv() -> Callable[[np.ndarray], np.ndarray]:
-    """Inverse of a small non-singular matrix: numpy's own LAPACK gufunc behind
-    ``np.linalg.inv`` (the same numbers) without that wrapper's per-call checks and
-    ``errstate`` context, about half of its cost on a 6x6 matrix; ``np.linalg.inv`` itself
-    where a numpy build lacks it."""
-    gufunc = getattr(getattr(np.linalg, "_umath_linalg", None), "inv", None)
+def _lapack(name: str, signature: str, fallback: Callable) -> Callable:
+    """numpy's own LAPACK gufunc ``name`` behind ``np.linalg.inv`` / ``np.linalg.solve`` (the
+    same numbers) without the wrapper's per-call checks and ``errstate`` context, about half
+    the cost on 6x6 matrices; the public function where a numpy build lacks the gufunc. For
+    well-conditioned (regularised) systems only: a singular one gives inf/nan, not an error."""
+    gufunc = getattr(getattr(np.linalg, "_umath_linalg", None), name, None)
     if gufunc is None:
-        return np.linalg.inv
-    return lambda a: gufunc(a, signature="d->d")
+        return fallback
+    return lambda *arrays: gufunc(*arrays, signature=signature)
 
 
-_inv = _make_inv()
+_inv = _lapack("inv", "d->d", np.linalg.inv)
+_solve = _lapack("solve1", "dd->d", np.linalg.solve)  # matrix, vector
 
 
 class ArmController:

@@ -114,6 +114,11 @@ class Scene:
         self.object_body_ids = {name: m.body(name).id for name in self.object_bodies}
         self.object_geoms = {name: np.nonzero(m.geom_bodyid == bid)[0]
                              for name, bid in self.object_body_ids.items()}
+        # boolean lookups over geom ids for the per-step contact checks (cheaper than np.isin)
+        self.is_hand_geom = np.zeros(m.ngeom, dtype=bool)
+        self.is_hand_geom[self.hand_geoms] = True
+        self.is_object_geom = {name: np.isin(np.arange(m.ngeom), geoms)
+                               for name, geoms in self.object_geoms.items()}
         self.adhesion_act = m.actuator("tripod_adhesion").id if kind == "tripod" else None
         self.reset()
 
@@ -146,9 +151,8 @@ class Scene:
             return 0
         geom = self.data.contact.geom[:n]
         active = self.data.contact.efc_address[:n] >= 0
-        obj = self.object_geoms[name]
-        on_obj = np.isin(geom, obj)
-        on_hand = np.isin(geom, self.hand_geoms)
+        on_obj = self.is_object_geom[name][geom]
+        on_hand = self.is_hand_geom[geom]
         pair = (on_obj[:, 0] & on_hand[:, 1]) | (on_obj[:, 1] & on_hand[:, 0])
         return int(np.count_nonzero(pair & active))
 
