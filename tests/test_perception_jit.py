@@ -122,3 +122,28 @@ def test_dilation_matches_maximum_filter():
         half = int(rng.integers(0, 6))
         got = jit.dilate_square(mask.view(np.uint8), half)
         assert _identical(maximum_filter(mask, size=2 * half + 1), got), (h, w, half)
+
+
+def test_segment_overlap_and_pixel_lists_match_numpy(monkeypatch):
+    """IoU (ties: the first label, as np.argmax) and per-label pixel lists, both paths."""
+    from shapegrasp_env.perception.segmentation import _best_iou, _pixels_by_label
+
+    rng = np.random.default_rng(1)
+    labels = rng.integers(0, 6, 5000).astype(np.intp)
+    labels[labels == 3] = 0
+    counts = np.bincount(labels)
+    counts[0] = 0
+    keep = np.array([5, 1, 4])
+    a, b = _both(monkeypatch, lambda: _pixels_by_label(labels, counts, keep))
+    assert a.keys() == b.keys() == {1, 4, 5}
+    assert all(np.array_equal(a[k], b[k]) and np.all(labels[b[k]] == k) for k in a)
+    tie = np.array([0, 1, 2, 3, 4, 5, 6, 7])
+    tied_labels = np.array([1, 1, 2, 2, 0, 0, 0, 0] + [0] * 10, dtype=np.intp)
+    tied_counts = np.bincount(tied_labels)
+    tied_counts[0] = 0
+    for pixels, lab, cnt in [(np.sort(rng.choice(5000, 300, replace=False)), labels, counts),
+                             (tie, tied_labels, tied_counts),
+                             (np.array([4, 5]), tied_labels, tied_counts)]:
+        x, y = _both(monkeypatch, lambda p=pixels, la=lab, c=cnt: _best_iou(p, la, c))
+        assert x == y
+    assert x == 0.0

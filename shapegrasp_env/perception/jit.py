@@ -254,3 +254,43 @@ def dilate_square(mask, half):
             for c in range(w):
                 out[r, c] |= rows[y, c]
     return out.view(np.bool_)
+
+
+@_compile
+def pixels_of_labels(labels, counts, keep):
+    """The sorted pixel indices of each label in ``keep``, concatenated in ``keep``'s order,
+    and where each label's run starts (``len(keep) + 1`` offsets): one scan of the image."""
+    starts = np.zeros(len(keep) + 1, np.intp)
+    slot = np.full(len(counts), -1, np.intp)
+    for i in range(len(keep)):
+        starts[i + 1] = starts[i] + counts[keep[i]]
+        slot[keep[i]] = i
+    fill = starts[:-1].copy()
+    out = np.empty(starts[-1], np.intp)
+    for p in range(len(labels)):
+        i = slot[labels[p]]
+        if i >= 0:
+            out[fill[i]] = p
+            fill[i] += 1
+    return out, starts
+
+
+@_compile
+def best_iou(pixels, labels, counts):
+    """``segmentation._best_iou``: the largest intersection-over-union of a pixel set with
+    the regions of a label image (the first of equal overlaps, as ``np.argmax``)."""
+    inter = np.zeros(len(counts), np.intp)
+    n_other = 0
+    for p in pixels:
+        lab = labels[p]
+        if lab > 0:
+            inter[lab] += 1
+            n_other += 1
+    if n_other == 0:
+        return 0.0
+    best = 0
+    for lab in range(1, len(counts)):
+        if inter[lab] > inter[best]:
+            best = lab
+    i = inter[best]
+    return i / (len(pixels) + counts[best] - i)

@@ -140,7 +140,10 @@ def _pixels_by_label(labels: np.ndarray, counts: np.ndarray,
                      keep: np.ndarray) -> dict[int, np.ndarray]:
     """The sorted flat pixel indices of every label in ``keep``: a scan of the image each for
     the few labels covering more than an eighth of it (a table top), one stable sort for the
-    pixels of all others."""
+    pixels of all others (compiled: one scan for all)."""
+    if jit.ENABLED:
+        flat, starts = jit.pixels_of_labels(labels, counts, keep)
+        return {int(lab): flat[starts[i]:starts[i + 1]] for i, lab in enumerate(keep)}
     large = counts[keep] > len(labels) // 8
     out = {int(lab): np.flatnonzero(labels == lab) for lab in keep[large]}
     small = keep[~large]
@@ -162,6 +165,8 @@ def _pixels_by_label(labels: np.ndarray, counts: np.ndarray,
 def _best_iou(pixels: np.ndarray, labels: np.ndarray, counts: np.ndarray) -> float:
     """Largest intersection-over-union of a pixel set with the regions of a label image
     (``labels``: 0 for no region; ``counts``: pixels per label)."""
+    if jit.ENABLED:
+        return jit.best_iou(pixels, labels, counts)
     other = labels[pixels]
     other = other[other > 0]
     if len(other) == 0:
