@@ -10,7 +10,8 @@ The floor, measured in the same run right after each trial: the trial's physics 
 trial's initial state is restored and the same calls are replayed with plain ``mj_step`` and
 no controller, checks or Python around them (``floor_wall_s``, ``floor_cpu_s``,
 ``floor_realtime_factor`` = sim_s / floor_wall_s, ``floor_ratio`` = median of wall_s /
-floor_wall_s per trial: what the controller costs on top of the physics).
+floor_wall_s per trial: what the controller costs on top of the physics; ``floor_cpu_ratio``
+and ``floor_cpu_realtime_factor``: the same from the thread's CPU times).
 ``floor_replay_max_diff`` is the largest difference between the replay's final qpos/qvel and
 the trial's (0: the controls are the whole input the physics had).
 """
@@ -113,4 +114,5 @@ def run(args: argparse.Namespace) -> dict:
             "floor_wall_s": floor_wall, "floor_cpu_s": statistics.median(floor_cpus),
             "floor_realtime_factor": sim / floor_wall, "floor_ratio": statistics.median(ratios),
             "floor_cpu_ratio": cpu_ratio,
+            "floor_cpu_realtime_factor": sim / statistics.median(floor_cpus),
             "floor_replay_max_diff": max(diffs)}  # fmt: skip
