@@ -65,7 +65,8 @@ class HullGraph:
 
     @classmethod
     def from_mujoco(cls, model: mujoco.MjModel, mesh_id: int) -> HullGraph | None:
-        """The hull MuJoCo compiled for collisions (``mesh_graph``), None if it has none."""
+        """The hull MuJoCo compiled for collisions (``mesh_graph``), None if it has none.
+        Exact unless the mesh's ``maxhullvert`` capped it (nothing in this project sets one)."""
         adr = int(model.mesh_graphadr[mesh_id])
         if adr < 0:
             return None
