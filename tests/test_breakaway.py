@@ -18,7 +18,8 @@ def _log(n: int = 5) -> dict[str, np.ndarray]:
     z = np.zeros((n, 3), dtype=bool)
     return {"t": t, "inner_obj": z.copy(), "outer_obj": z.copy(), "inner_env": z.copy(),
             "outer_env": z.copy(), "inner_force": np.tile(np.linspace(0.0, 1.0, n)[:, None],
-                                                          (1, 3))}
+                                                          (1, 3)),
+            "inner_q": np.tile(np.linspace(0.0, 1.0, n)[:, None], (1, 3))}
 
 
 def test_breakaway_on_the_object_is_not_premature_elsewhere_it_is() -> None:
@@ -33,6 +34,18 @@ def test_breakaway_on_the_object_is_not_premature_elsewhere_it_is() -> None:
     assert fingers["f2"]["inner_force"] == pytest.approx(0.75)
     assert fingers["f2"]["force_step"] == pytest.approx(0.25)
     assert breakaway.premature_count(fingers) == 2
+    # f3's inner joint at its stop (1.0 rad at 0.04 s): touching the object there counts as
+    # the object; touching nothing there, it closed fully and missed: not premature
+    at_stop = breakaway.classify_breakaways({"f1": None, "f2": None, "f3": 0.04}, log,
+                                            inner_limit=1.0)
+    assert at_stop["f3"]["touching"] == "object"  # it touches the ball then: not premature
+    log["outer_obj"][4, 2] = False
+    at_stop = breakaway.classify_breakaways({"f1": None, "f2": None, "f3": 0.04}, log,
+                                            inner_limit=1.0)
+    assert at_stop["f3"] == {**at_stop["f3"], "touching": "joint_limit", "premature": False}
+    short = breakaway.classify_breakaways({"f1": None, "f2": None, "f3": 0.02}, log,
+                                          inner_limit=1.0)
+    assert short["f3"]["touching"] == "nothing" and short["f3"]["premature"]
 
 
 def test_no_breakaway_is_not_premature_and_a_time_before_the_log_is_an_error() -> None:
@@ -62,7 +75,7 @@ def test_summary_counts_rates_and_the_firing_force() -> None:
     assert (cell["trials"], cell["premature"], cell["successes"]) == (2, 1, 1)
     assert cell["premature_rate"] == 0.5
     assert cell["success_rate_premature"] == 0.0 and cell["success_rate_clean"] == 1.0
-    assert cell["touching"] == {"object": 3, "environment": 0, "nothing": 3}
+    assert cell["touching"] == {"object": 3, "environment": 0, "joint_limit": 0, "nothing": 3}
     assert cell["fired_at_min"] == cell["fired_at_max"] == pytest.approx(0.12)
     assert s["cells"]["cylindrical"]["0.1"]["premature_fingers"] == 1
     assert s["skipped"] == 1 and s["trials"] == 4
@@ -75,7 +88,7 @@ def test_torques_must_be_positive() -> None:
 
 
 def test_low_breakaway_torque_stops_fingers_with_no_contact() -> None:
-    """At 0.05 N m (the free-motion load) every finger breaks away touching nothing; at the
+    """At 0.05 N m (the free-motion load) every finger breaks away off the ball; at the
     default 0.8 N m a ball grasp's fingers break away only on the ball."""
     env = gym.make("shapegrasp_env:ShapeGrasp-Table-v0", fast=True, hold_s=0.5)
     try:
@@ -91,7 +104,7 @@ def test_low_breakaway_torque_stops_fingers_with_no_contact() -> None:
     finally:
         env.close()
     assert low["premature_fingers"] == 3
-    assert {v["touching"] for v in low["fingers"].values()} == {"nothing"}
+    assert {v["touching"] for v in low["fingers"].values()} <= {"nothing", "environment"}
     assert not low["success"]
     assert default["premature_fingers"] == 0 and default["success"]
     assert restored == HandConfig().breakaway_torque  # the override was for the trial only

@@ -4,9 +4,11 @@ The paper: "Another problem -- especially with the spherical preshapes -- was a 
 activation of the breakaway mechanism. Fingers stopped even when not in contact with [the]
 object." Here a finger's breakaway is **premature** when, at the control period in which its
 clutch slipped (``HandController``: inner servo force >= ``breakaway_torque``), neither its
-inner nor its outer link touched the object: the inner link stopped on something else (the
-table) or on nothing (its own motion load). A trial has a premature breakaway when at least one
-finger has one.
+inner nor its outer link touched the object and the inner joint was not at its stop: the inner
+link stopped on something else (the table) or on nothing (its own motion load). A finger that
+closed fully past the object and broke away on its joint stop missed the object; it did not
+stop short, and is counted apart (``joint_limit``). A trial has a premature breakaway when at
+least one finger has one.
 
 ``FingerContactLog`` (a step observer, ``sim.arm.set_step_observer``) records during the close
 what each finger link touches and the inner servo's force at every control period: the same
@@ -60,12 +62,15 @@ class FingerContactLog:
     inner_env: list[list[bool]] = field(default_factory=list)
     outer_env: list[list[bool]] = field(default_factory=list)
     inner_force: list[list[float]] = field(default_factory=list)
+    inner_q: list[list[float]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         m = self.scene.model
         self._inner = [m.geom(f"{f}_inner_geom").id for f in FINGERS]
         self._outer = [m.geom(f"{f}_outer_geom").id for f in FINGERS]
         self._act = [m.actuator(f"{f}_inner").id for f in FINGERS]
+        self._qadr = [int(m.joint(f"{f}_inner").qposadr[0]) for f in FINGERS]
+        self.inner_limit = float(m.joint("f1_inner").range[1])
         self._obj = {int(g) for g in self.scene.object_geoms[self.obj]}
         robot = {int(g) for g in self.scene.robot_geoms}
         self._env = {g for g in range(m.ngeom)
@@ -96,6 +101,7 @@ class FingerContactLog:
         self.inner_env.append([bool(touch[g] & self._env) for g in self._inner])
         self.outer_env.append([bool(touch[g] & self._env) for g in self._outer])
         self.inner_force.append([float(d.actuator_force[a]) for a in self._act])
+        self.inner_q.append([float(d.qpos[a]) for a in self._qadr])
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {"t": np.asarray(self.t, dtype=float),
@@ -103,16 +109,21 @@ class FingerContactLog:
                 "outer_obj": np.asarray(self.outer_obj, dtype=bool).reshape(-1, 3),
                 "inner_env": np.asarray(self.inner_env, dtype=bool).reshape(-1, 3),
                 "outer_env": np.asarray(self.outer_env, dtype=bool).reshape(-1, 3),
-                "inner_force": np.asarray(self.inner_force, dtype=float).reshape(-1, 3)}
+                "inner_force": np.asarray(self.inner_force, dtype=float).reshape(-1, 3),
+                "inner_q": np.asarray(self.inner_q, dtype=float).reshape(-1, 3)}
 
 
 def classify_breakaways(breakaway_s: dict[str, float | None], log: dict[str, np.ndarray],
+                        inner_limit: float | None = None, limit_tol: float = math.radians(3.0),
                         tol: float = 1e-6) -> dict[str, dict[str, Any]]:
     """Per finger: ``broke_away``; at the control period of the breakaway (the last logged
     period at or before ``breakaway_s[f]``): ``touching`` (``object`` if its inner or outer
     link touched the object, else ``environment`` if one touched the static environment, else
-    ``nothing``), ``premature`` (broke away and not touching the object), ``inner_force``
-    (N m, what the check read) and ``force_step`` (its rise over the period before, N m)."""
+    ``joint_limit`` if the inner joint was within ``limit_tol`` of ``inner_limit`` (rad: the
+    finger closed fully on nothing and broke away on its stop, hand.py), else ``nothing``),
+    ``premature`` (broke away on the environment or on nothing: the finger stopped short,
+    not touching the object), ``inner_force`` (N m, what the check read) and ``force_step``
+    (its rise over the period before, N m)."""
     out: dict[str, dict[str, Any]] = {}
     t = log["t"]
     for k, f in enumerate(FINGERS):
@@ -127,10 +138,14 @@ def classify_breakaways(breakaway_s: dict[str, float | None], log: dict[str, np.
         i = int(idx[-1])
         on_obj = bool(log["inner_obj"][i, k] or log["outer_obj"][i, k])
         on_env = bool(log["inner_env"][i, k] or log["outer_env"][i, k])
+        at_limit = (inner_limit is not None and "inner_q" in log
+                    and float(log["inner_q"][i, k]) >= inner_limit - limit_tol)
         force = float(log["inner_force"][i, k])
         step = force - float(log["inner_force"][i - 1, k]) if i > 0 else None
-        out[f] = {"broke_away": True, "premature": not on_obj,
-                  "touching": "object" if on_obj else ("environment" if on_env else "nothing"),
+        touching = ("object" if on_obj else "environment" if on_env
+                    else "joint_limit" if at_limit else "nothing")
+        out[f] = {"broke_away": True, "premature": touching in ("environment", "nothing"),
+                  "touching": touching,
                   "inner_force": force, "force_step": step}
     return out
 
@@ -159,7 +174,7 @@ def hand_placed_trial(env: gym.Env, slot: int, preshape: str, torque: float
         scene.config = saved
     details = outcome.details
     arrays = log.arrays()
-    fingers = (classify_breakaways(details["breakaway_s"], arrays)
+    fingers = (classify_breakaways(details["breakaway_s"], arrays, log.inner_limit)
                if "breakaway_s" in details else {})
     return {"preshape": preshape, "torque": float(torque), "success": bool(outcome.success),
             "reason": outcome.reason, "object_body": obj, "fingers": fingers,
@@ -219,7 +234,8 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
         cell = cells.setdefault(r["preshape"], {}).setdefault(f"{r['torque']:g}", {
             "torque": r["torque"], "trials": 0, "premature": 0, "successes": 0,
             "successes_premature": 0, "successes_clean": 0, "premature_fingers": 0,
-            "breakaways": 0, "touching": {"object": 0, "environment": 0, "nothing": 0},
+            "breakaways": 0,
+            "touching": {"object": 0, "environment": 0, "joint_limit": 0, "nothing": 0},
             "fired_at": []})
         cell["trials"] += 1
         pre = r["premature_fingers"] > 0
