@@ -351,7 +351,7 @@ def _train(config: TrainConfig, out: Path, resume: bool, force: bool) -> Path:
                       f"({config.rollout_steps} steps each): training "
                       f"{config.trained_timesteps}", stacklevel=2)
     if config.data is not None:
-        split, venv, eval_callback, env_config = _replay_envs(config, out)
+        split, venv, eval_callback, env_config = _replay_envs(config, out, resume)
     else:
         split, venv, eval_callback, env_config = _simulated_envs(config, out)
     (out / "config.yaml").write_text(yaml.safe_dump(to_dict(config), sort_keys=False))
@@ -418,7 +418,8 @@ def _simulated_envs(config: TrainConfig, out: Path) -> tuple[dict, Any, Any, Any
                                                   **config.env_kwargs("train"))
 
 
-def _replay_envs(config: TrainConfig, out: Path) -> tuple[dict, Any, Any, Any]:
+def _replay_envs(config: TrainConfig, out: Path, resume: bool = False
+                 ) -> tuple[dict, Any, Any, Any]:
     """Replay envs over the collection's training episodes, validation on the held-out ones."""
     from shapegrasp_env.envs.replay import ReplayEnv
     from shapegrasp_env.evaluation.replay_vec_env import ReplayVecEnv
@@ -430,7 +431,10 @@ def _replay_envs(config: TrainConfig, out: Path) -> tuple[dict, Any, Any, Any]:
     venv = ReplayVecEnv(ReplayEnv(data, train_eps, scenario=scenario), config.n_envs)
     venv.seed(config.seed)
     val_env = ReplayEnv(data, val_eps, scenario=scenario) if len(val_eps) else None
-    callback = _ReplayValidation(val_env, config.eval_freq // config.n_envs, out / "eval")
+    best = None  # a resumed run keeps its best model unless it does better
+    if resume and (out / "training.json").is_file():
+        best = json.loads((out / "training.json").read_text()).get("validation", {}).get("best")
+    callback = _ReplayValidation(val_env, config.eval_freq // config.n_envs, out / "eval", best)
     return split, venv, callback, run.get("settings", {})
 def _model(config: TrainConfig, venv: Any, out: Path, resume: bool) -> Any:
     """A new MaskablePPO for ``config``, or (``resume``) the run's saved one on ``venv``."""
@@ -502,11 +506,13 @@ class _ReplayValidation(BaseCallback):
     the best one is saved as ``eval/best_model.zip``; ``history`` holds the scores with
     the descriptor policy's and the ceiling's on the same episodes."""
 
-    def __init__(self, val_env: Any, freq: int, folder: Path) -> None:
+    def __init__(self, val_env: Any, freq: int, folder: Path,
+                 best: dict[str, Any] | None = None) -> None:
         super().__init__()
         self.eval_env, self.freq, self.folder = val_env, max(1, freq), folder
         self.history: dict[str, Any] = {}
-        self.best = -1.0
+        self.previous_best = best
+        self.best = -1.0 if best is None else float(best["success_rate"])
 
     def _on_training_start(self) -> None:
         if self.eval_env is None:
@@ -516,6 +522,8 @@ class _ReplayValidation(BaseCallback):
                         "descriptor_success_rate": descriptor["success_rate"],
                         "oracle_success_rate": oracle_success(self.eval_env),
                         "learned": []}
+        if self.previous_best is not None:
+            self.history["best"] = self.previous_best
         self.folder.mkdir(parents=True, exist_ok=True)
 
     def _evaluate(self) -> None:
