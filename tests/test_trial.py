@@ -248,3 +248,51 @@ def test_small_ball_from_above_needs_the_preclosed_preshape_and_the_centred_palm
         assert out.lift_height > 0.8 * 0.30
     assert _small_ball_from_above(radius, open_hand, 0.014).reason == "no_contact"
     assert not _small_ball_from_above(radius, preclosed, 0.0).success
+
+
+def _lying_cylinder_from_too_low(config: TrialConfig):
+    """Pre-grasp 5 mm above a lying cylinder: the open fingertips (12.4 cm ahead of the palm)
+    meet the table 6 cm before the palm gets there."""
+    scene = build_scene("table", [PlacedObject(LYING, (X, Y, TABLE_TOP_Z + 0.03), LYING_QUAT)])
+    pose = hand_pose((X, Y, TABLE_TOP_Z + 0.065), approach=(0, 0, -1), y_axis=(0, 1, 0))
+    return run_grasp_trial(scene, pose, "cylindrical", config)
+
+
+def test_guarded_approach_goes_compliant_at_the_first_table_contact_and_closes_from_there():
+    guarded = _lying_cylinder_from_too_low(TrialConfig(hold_s=1.0))
+    d = guarded.details
+    assert d["first_touch"] == "environment"
+    assert d["first_touch_distance"] > 0.04  # the fingertips met the table well short
+    # the impact is all the table takes: no full-stiffness push through it afterwards
+    assert d["approach_max_force"] < 50.0, d["approach_max_force"]
+    assert d["approach_rest_force"] < 5.0  # resting on its fingertips, compliant
+    # it closed from where the table stopped it (not pushed on to the pre-grasp) and held
+    assert abs(d["approach_pos_error"] - d["first_touch_distance"]) < 0.015
+    assert guarded.success, guarded.reason
+    # the time-switched approach (compliant only for its last 20 %) drives the fingertips
+    # into the table at full stiffness
+    timed = _lying_cylinder_from_too_low(TrialConfig(hold_s=1.0, guarded=False))
+    assert timed.details["approach_max_force"] > 70.0, timed.details["approach_max_force"]
+
+
+def test_guarded_approach_pushes_on_through_the_object_it_grasps():
+    """Contacts with the grasped object do not make the hand compliant: the fingertips meet
+    the 14 cm ball 8 cm before the pre-grasp and the hand pushes on to surround it."""
+    _, out = _ball_from_above(BALL)
+    _held(out)
+    assert out.details["approach_pos_error"] < 0.04
+    config = TrialConfig(hold_s=1.0, guard_on="any")
+    r = BALL.geoms[0].size[0]
+    scene = build_scene("table", [PlacedObject(BALL, (X, Y, TABLE_TOP_Z + r))])
+    pose = hand_pose((X, Y, TABLE_TOP_Z + 2 * r + 0.005), approach=(0, 0, -1), y_axis=(0, -1, 0))
+    stopped = run_grasp_trial(scene, pose, "spherical", config)
+    assert stopped.details["first_touch"] == "object"
+    assert stopped.details["approach_pos_error"] > 0.06  # compliant from there: stuck on top
+    assert not stopped.success
+
+
+def test_bad_guard_options_are_rejected():
+    with pytest.raises(ValueError, match="guard_on"):
+        TrialConfig(guard_on="table")
+    with pytest.raises(ValueError, match="after_contact"):
+        TrialConfig(after_contact="halt")

@@ -97,7 +97,11 @@ class SlotTrial:
     """Trial details for diagnosis (where the trial got that far): approach_pos_error (m),
     approach_rot_error (rad), touching / arm_touching (the robot touched something during the
     approach), via_offset, unreachable / blocked_at (why it stopped), close_s, finger_states,
-    breakaway_s, contacts_closed, rise_after_lift, dropped_after_s, contacts_end."""
+    breakaway_s, contacts_closed, rise_after_lift, dropped_after_s, contacts_end; of the
+    guarded approach: first_touch (what a hand geom touched first), first_touch_s,
+    first_touch_distance (palm to pre-grasp then, m); approach_max_force and
+    approach_rest_force (N: the largest hand contact force during the approach, and at its
+    end)."""
 
     def to_dict(self) -> dict[str, Any]:
         out = asdict(self)
@@ -108,7 +112,8 @@ class SlotTrial:
 _DIAGNOSIS_KEYS = ("approach_pos_error", "approach_rot_error", "touching", "arm_touching",
                    "via_offset", "unreachable", "blocked_at", "close_s", "finger_states",
                    "breakaway_s", "contacts_closed", "rise_after_lift", "dropped_after_s",
-                   "contacts_end", "error")
+                   "contacts_end", "error", "first_touch", "first_touch_s",
+                   "first_touch_distance", "approach_max_force", "approach_rest_force")
 
 
 def run_slot_trial(env: gym.Env, slot: int) -> SlotTrial:

@@ -3,8 +3,10 @@
 From a pre-grasp (``world_T_hand``: the pose of the ``palm`` site when closing starts) and a
 preshape: IK for the pre-grasp and for the intermediate pose ``approach_offset`` back along the
 approach axis (hand +z); a joint-space move to the intermediate pose (the hand preshapes on the
-way); an operational-space approach to the pre-grasp whose final stage has all gains lowered
-(compliant); closing until every finger stalls; a 30 cm lift and a 10 s hold under the same
+way); a guarded operational-space approach to the pre-grasp: full stiffness until the hand
+first touches the environment (the table), all gains lowered (compliant) from then on, the
+target moving on to the pre-grasp (``TrialConfig.guarded``); closing from where the hand
+rests until every finger stalls; a 30 cm lift and a 10 s hold under the same
 operational-space law. Only contacts and friction hold the object.
 
 Failure reasons: ``unreachable`` (no IK solution within joint limits for the pre-grasp or the
@@ -25,6 +27,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+import mujoco
 import numpy as np
 
 from shapegrasp_env.config import FINITE, NON_NEGATIVE, POSITIVE, Range, check_fields
@@ -34,6 +37,8 @@ from shapegrasp_env.sim.hand import FINGERS, HandController, finger_joint_positi
 from shapegrasp_env.sim.physics import SimulationError
 
 REASONS = ("unreachable", "collision", "no_contact", "slipped", "dropped", "sim_error")
+AFTER_CONTACT = ("stop", "continue")
+GUARD_ON = ("any", "environment")
 
 
 @dataclass(frozen=True)
@@ -48,7 +53,24 @@ class TrialConfig:
     """Hold time after the lift (paper: 10 s)."""
     approach_s: float = 1.0
     compliant_fraction: float = 0.2
-    """Final fraction of the approach path run with lowered gains."""
+    """Final fraction of the approach path run with lowered gains (``guarded=False`` only)."""
+    guarded: bool = True
+    """Guarded approach: full stiffness until a hand geom first touches the environment (the
+    table, the tripod, another object: what cannot give way), compliant (``compliant_scale``,
+    all six directions) from then on, as the paper's hand and the compliant motion primitives
+    it cites do. False: compliant for the last ``compliant_fraction`` of the approach time
+    whenever the contact comes (fingertips meeting the table early were driven into it at full
+    stiffness: 83 N on the hand-placed test, up to 134 N measured on external meshes)."""
+    guard_on: str = "environment"
+    """What switches the guarded approach to compliant: ``environment`` contacts (the hand
+    pushes on through contacts with the object it grasps, which gives way, as a 14 cm ball
+    approached from above needs), or ``any`` hand contact. Chosen on generated objects
+    (docs/robot.md): 124 vs 114 of 268 trials held."""
+    after_contact: str = "continue"
+    """After the first guarding contact: ``continue`` (the palm target moves on along the line
+    to the pre-grasp, compliantly: fingertips resting on the table slide on toward the object)
+    or ``stop`` (the target stays where the palm was at that contact). Chosen on generated
+    objects (docs/robot.md): 114 vs 100 of 268 trials held (guarding on any contact)."""
     compliant_scale: float = 0.01
     """Stiffness factor of the compliant stage (all six directions)."""
     settle_s: float = 0.2
@@ -70,6 +92,10 @@ class TrialConfig:
     short of the object closes on nothing and fails as ``no_contact``."""
     collision_rot_tol: float = 0.35
     """rad: same for orientation (~20 deg: the fingers no longer close around the object)."""
+    close_where_stopped: bool = False
+    """True: a hand stopped short by what it touched closes from there (as the paper's hand
+    would) instead of failing as ``collision`` by the two tolerances above; a link of the arm
+    touching anything, or the transit blocked, stays a ``collision``."""
     lift_success_fraction: float = 0.8
     """The object must end at least this fraction of lift_height above its start."""
     lost_contact_s: float = 0.25
@@ -81,6 +107,14 @@ class TrialConfig:
 
     def __post_init__(self) -> None:
         check_fields(self, _TRIAL_RANGES)
+        if self.guard_on not in GUARD_ON:
+            raise ValueError(f"TrialConfig.guard_on must be one of {GUARD_ON}, got "
+                             f"{self.guard_on!r}")
+        if self.after_contact not in AFTER_CONTACT:
+            raise ValueError(
+                f"TrialConfig.after_contact must be one of {AFTER_CONTACT}, got "
+                f"{self.after_contact!r}"
+            )
 
 
 _SHARE = Range(gt=0.0, le=1.0)
@@ -208,20 +242,35 @@ def _trial(scene, T_pg: np.ndarray, preshape: str, config: TrialConfig, obj: str
     if obj is not None:
         details["object_pos_intermediate"] = scene.object_pos(obj).tolist()
 
-    # --- operational-space approach, compliant in its final stage
+    # --- operational-space approach, guarded (compliant from the first environment contact)
     touched = [False]
     arm_touched = [False]
     arm_geoms = scene.robot_geoms[~np.isin(scene.model.geom_bodyid[scene.robot_geoms],
                                            list(scene.hand_bodies))]
 
+    peak_force = [0.0]
+
     def watch_touch() -> None:
         touched[0] = touched[0] or _robot_touching(scene)
         arm_touched[0] = arm_touched[0] or _robot_touching(scene, arm_geoms)
+        peak_force[0] = max(peak_force[0], _hand_contact_force(scene))
 
     arm_mod.announce_phase(scene, "approach")
-    _line(scene, arm, hand, T_pg, config.approach_s, config.compliant_scale,
-          config.compliant_fraction, watch_touch)
-    arm.hold_pose(T_pg, config.compliant_scale)
+    if config.guarded:
+        T_rest = _guarded_approach(scene, arm, hand, T_pg, config, obj, watch_touch, details)
+    else:
+        _line(
+            scene,
+            arm,
+            hand,
+            T_pg,
+            config.approach_s,
+            config.compliant_scale,
+            config.compliant_fraction,
+            watch_touch,
+        )
+        T_rest = T_pg
+    arm.hold_pose(T_rest, config.compliant_scale)
 
     def settle_step() -> None:
         hand.update(arm.dt)
@@ -233,12 +282,14 @@ def _trial(scene, T_pg: np.ndarray, preshape: str, config: TrialConfig, obj: str
     rot_err = float(np.linalg.norm(arm_mod.rotation_error(T_pg[:3, :3], palm[:3, :3])))
     touching = touched[0]  # the robot touched something during the approach
     details.update(approach_pos_error=pos_err, approach_rot_error=rot_err, touching=touching,
-                   arm_touching=arm_touched[0])
+                   arm_touching=arm_touched[0], approach_max_force=peak_force[0],
+                   approach_rest_force=_hand_contact_force(scene))
     if obj is not None:
         details["object_pos_pregrasp"] = scene.object_pos(obj).tolist()
     if arm_touched[0]:  # a link of the arm itself, not the hand, ran into something
         raise _Abort("collision")
-    if (pos_err > config.collision_pos_tol or rot_err > config.collision_rot_tol) and touching:
+    short = pos_err > config.collision_pos_tol or rot_err > config.collision_rot_tol
+    if short and touching and not config.close_where_stopped:
         raise _Abort("collision")
 
     # --- close until stall, the arm compliant at the pre-grasp
@@ -316,9 +367,111 @@ def _trial(scene, T_pg: np.ndarray, preshape: str, config: TrialConfig, obj: str
         raise _Abort("dropped")
 
 
-def _line(scene, arm: ArmController, hand: HandController, T_goal: np.ndarray, duration: float,
-          final_scale: float, final_fraction: float = 0.0,
-          on_step: Callable[[], None] | None = None) -> None:
+def _guarded_approach(
+    scene,
+    arm: ArmController,
+    hand: HandController,
+    T_pg: np.ndarray,
+    config: TrialConfig,
+    obj: str | None,
+    on_step: Callable[[], None],
+    details: dict[str, Any],
+) -> np.ndarray:
+    """Palm along the straight minimum-jerk line to ``T_pg`` at full stiffness until a hand
+    geom first touches anything, then compliant: the target stops where the palm was at that
+    contact (``after_contact="stop"``) or moves on to ``T_pg`` (``"continue"``). Returns the
+    palm target the hand rests at. Records what was touched first (``first_touch``: object /
+    environment / other_object), when (``first_touch_s``, fraction of the approach time), how
+    far the palm was from the pre-grasp then (``first_touch_distance``, m)."""
+    d = scene.data
+    p0, p1 = d.site_xpos[scene.palm_site].copy(), T_pg[:3, 3]
+    t0 = d.time
+    target = T_pg.copy()
+    touched: dict[str, Any] = {}
+
+    def step() -> None:
+        s = (d.time - t0) / config.approach_s
+        if not touched or config.after_contact == "continue":
+            target[:3, 3] = p0 + min_jerk(s)[0] * (p1 - p0)
+        if not touched:
+            what = _first_hand_contact(scene, obj, config.guard_on == "environment")
+            if what is not None:
+                palm = d.site_xpos[scene.palm_site].copy()
+                touched.update(
+                    first_touch=what,
+                    first_touch_s=min(s, 1.0),
+                    first_touch_distance=float(np.linalg.norm(palm - p1)),
+                )
+                if config.after_contact == "stop":
+                    target[:3, 3] = palm
+        arm.hold_pose(target, config.compliant_scale if touched else 1.0)
+        hand.update(arm.dt)
+        on_step()
+
+    run_control(scene, arm, config.approach_s, step)
+    details.update(touched or {"first_touch": None})
+    return target
+
+
+def _first_hand_contact(scene, obj: str | None, ignore_object: bool = False) -> str | None:
+    """What an active contact of a hand geom touches: ``object`` (the one to grasp; never
+    with ``ignore_object``), ``other_object``, ``environment`` (table, floor, tripod) or
+    ``robot``; None if none."""
+    d = scene.data
+    n = d.ncon
+    if n == 0:
+        return None
+    geoms = d.contact.geom[:n]
+    active = d.contact.efc_address[:n] >= 0
+    on_hand = np.isin(geoms, scene.hand_geoms) & active[:, None]
+    hits = [int(geoms[c, 1 - side]) for c, side in zip(*np.nonzero(on_hand), strict=True)]
+    if not hits:
+        return None
+    target = set(scene.object_geoms[obj].tolist()) if obj is not None else set()
+    others = {int(g) for name, gs in scene.object_geoms.items() if name != obj for g in gs}
+    kinds = []
+    for g in hits:
+        if g in target:
+            kinds.append("object")
+        elif g in others:
+            kinds.append("other_object")
+        elif g in scene.robot_geoms:
+            kinds.append("robot")
+        else:
+            kinds.append("environment")
+    for kind in ("object", "other_object", "environment", "robot"):
+        if kind in kinds and not (ignore_object and kind == "object"):
+            return kind
+    return None
+
+
+def _hand_contact_force(scene) -> float:
+    """Largest normal force (N) of an active contact between a hand geom and a non-robot geom."""
+    d, m = scene.data, scene.model
+    best = 0.0
+    wrench = np.zeros(6)
+    for c in range(d.ncon):
+        if d.contact.efc_address[c] < 0:
+            continue
+        g1, g2 = d.contact.geom[c]
+        hand1, hand2 = g1 in scene.hand_geoms, g2 in scene.hand_geoms
+        if hand1 == hand2 or (g2 if hand1 else g1) in scene.robot_geoms:
+            continue
+        mujoco.mj_contactForce(m, d, c, wrench)
+        best = max(best, float(wrench[0]))
+    return best
+
+
+def _line(
+    scene,
+    arm: ArmController,
+    hand: HandController,
+    T_goal: np.ndarray,
+    duration: float,
+    final_scale: float,
+    final_fraction: float = 0.0,
+    on_step: Callable[[], None] | None = None,
+) -> None:
     """Palm along a straight minimum-jerk line to ``T_goal`` (orientation held at the goal's)
     under the operational-space law; the last ``final_fraction`` with stiffness ``final_scale``.
     ``on_step`` runs after every control period."""
