@@ -448,3 +448,31 @@ def test_compiled_kernels_give_the_numpy_frames() -> None:
         for a, b in zip(frames["0", i], frames["1", i], strict=True):
             np.testing.assert_array_equal(a, b)
     assert (frames["1", 0][3] == 0).mean() < 0.5 and (frames["1", 0][3] > 0).any()
+
+
+def test_geoms_hidden_behind_a_box_leave_the_rays_group_and_change_nothing() -> None:
+    """Table legs under a table top, seen from above, are culled (every ray to them meets the
+    top first); a leg that shows past the top's edge is not; the image equals mj_multiRay on
+    the scene's own model pixel for pixel."""
+    top = ([0.3, 0.3, 0.02], [0, 0, -0.02], [0, 0, 0])
+    legs = [([0.02, 0.02, 0.2], [x, y, -0.24], [0, 0, 0]) for x in (-0.2, 0.2) for y in (-0.2, 0.2)]
+    outside = ([0.02, 0.02, 0.2], [0.45, 0.0, -0.24], [0, 0, 0])  # beside the top: visible
+    ball = obj("ball", GeomSpec("sphere", (0.04,)))
+    model, data = make_scene([(ball, (0.05, 0.0, 0.04), (1, 0, 0, 0))], plane_z=-0.45,
+                             boxes=[top, *legs, outside])  # fmt: skip
+    pose = look_at([0.3, -0.2, 0.9], [0.05, 0, 0])
+    sensor = DepthSensor(model, SensorConfig(coarse_stride=1, max_range=3.0), camera=None)
+    mine = sensor.render_ideal(data, pose)
+    boxes = np.flatnonzero(model.geom_type == mujoco.mjtGeom.mjGEOM_BOX)  # top, 4 legs, outside
+    group = sensor.rays._ray_model.geom_group[sensor.rays._ray_index[boxes]]
+    np.testing.assert_array_equal(group, [0, 1, 1, 1, 1, 0])
+    rays = sensor.intrinsics.pixel_rays().reshape(-1, 3) @ pose[:3, :3].T
+    n = rays.shape[0]
+    gid, dist = np.zeros(n, dtype=np.int32), np.zeros(n)
+    mujoco.mj_multiRay(
+        model, data, pose[:3, 3].copy(), rays.ravel(), None, 1, -1, gid, dist, None, n, 10.0
+    )
+    ref = np.where((dist > 0) & (dist <= 3.0), dist, 0.0).reshape(240, 320)
+    assert (gid == boxes[-1]).sum() > 100  # the leg beside the top is in the image
+    np.testing.assert_array_equal(mine.geom_id, np.where(ref > 0, gid.reshape(240, 320), -1))
+    np.testing.assert_allclose(mine.depth, ref, atol=2e-6)

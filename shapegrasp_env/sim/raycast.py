@@ -382,6 +382,7 @@ class RayModel:
             | (((height - 0.5 - k.cy) * z - k.fy * y) < 0).all(1)
         )
         in_view = (on_image | near) & ~beyond
+        in_view &= ~self._hidden_behind_boxes(data, p, geoms, world, in_view)
         near &= ~beyond
         vis = self._ray_index[geoms[in_view]]
         groups[vis[vis >= 0]] = 0
@@ -399,6 +400,46 @@ class RayModel:
         inside = (uc >= 0) & (uc < width) & (vc >= 0) & (vc < height)
         corners = np.stack([uc[inside], vc[inside]])
         return FrameView(rects, corners, self._pixel_mask(slow), mesh_mask)
+
+    def _hidden_behind_boxes(self, data, p, geoms, world, in_view) -> np.ndarray:
+        """Per candidate: is it hidden behind a face of a box geom in view (table legs under
+        the table top)? True when all 8 corners of its bounding box lie behind the plane of a
+        box face the camera is in front of, and the rays from the camera to them all cross
+        that plane inside the face: every ray to the geom then meets the box first (the
+        corners' projection onto the face bounds the geom's, by convexity), so no pixel can
+        see it and leaving it out of the rays' group changes no image."""
+        hidden = np.zeros(geoms.size, dtype=bool)
+        boxes = np.flatnonzero(in_view & self._cand_box)
+        others = np.flatnonzero(in_view)
+        if boxes.size == 0 or others.size < 2:
+            return hidden
+        ids = geoms[boxes]
+        axes = data.geom_xmat[ids].reshape(-1, 3, 3)  # columns: the box's axes in world
+        half = self.model.geom_size[ids]
+        toward = np.einsum("bia,bi->ba", axes, p - data.geom_xpos[ids])  # camera, box frame
+        for a in range(3):  # each box's face on the camera's side, normal to axis a
+            side = np.where(toward[:, a] >= 0, 1.0, -1.0)
+            normal = axes[:, :, a] * side[:, None]  # (B, 3)
+            centre = data.geom_xpos[ids] + normal * half[:, a, None]
+            front = np.abs(toward[:, a]) > half[:, a] + 1e-9  # camera outside the face plane
+            pts = world[others]  # (G, 8, 3)
+            depth = (
+                np.einsum("bi,gki->bgk", normal, pts)
+                - np.einsum("bi,bi->b", normal, centre)[:, None, None]
+            )  # (B, G, 8): < 0 behind the face plane
+            height = np.einsum("bi,bi->b", normal, p - centre)  # > 0: camera in front
+            with np.errstate(divide="ignore", invalid="ignore"):  # NaN: not inside, kept
+                t = height[:, None, None] / (height[:, None, None] - depth)  # ray parameter
+                cross = p + t[..., None] * (pts[None] - p)  # (B, G, 8, 3) on the face plane
+                rel = cross - centre[:, None, None, :]
+                inside = np.ones(t.shape, dtype=bool)
+                for b_axis in (x for x in range(3) if x != a):
+                    along = np.einsum("bgki,bi->bgk", rel, axes[:, :, b_axis])
+                    inside &= np.abs(along) < half[:, b_axis, None, None] * (1 - 1e-9)
+            behind = (depth < -1e-9).all(2) & inside.all(2) & front[:, None]
+            mine = others[None, :] == boxes[:, None]  # a box does not hide itself
+            hidden[others] |= (behind & ~mine).any(0)
+        return hidden
 
     def _sync(self, data: mujoco.MjData) -> None:
         """Copy the seen geoms' world poses into the ray model's data."""
