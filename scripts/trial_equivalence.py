@@ -105,6 +105,9 @@ def run(args: argparse.Namespace) -> dict:
     if not (root / "cases.json").exists():
         raise FileNotFoundError(f"no trial set in {root} (cases.json missing)")
     cases = json.loads((root / "cases.json").read_text())
+    if args.keys:
+        wanted = set(args.keys.split(","))
+        cases = [c for c in cases if c["key"] in wanted]
     if args.limit:
         cases = cases[: args.limit]
     states = np.load(root / "states.npz")
@@ -124,9 +127,10 @@ def run(args: argparse.Namespace) -> dict:
         config = TrialConfig(hold_s=case["hold_s"], lift_height=case["lift_height"], arm=arm)
         if args.check_hz is not None:
             config = replace(config, check_hz=args.check_hz)
+        pose = np.array(case["pose"])
+        pose[:3, 3] += args.shift_mm * 1e-3 * pose[:3, 2]  # along the approach (hand z)
         c0 = time.process_time()
-        out = run_grasp_trial(scene, np.array(case["pose"]), case["preshape"], config,
-                              case["object"])
+        out = run_grasp_trial(scene, pose, case["preshape"], config, case["object"])
         rows["cpu_s"].append(time.process_time() - c0)
         rows["key"].append(case["key"])
         rows["outcome"].append("held" if out.success else out.reason)
@@ -154,13 +158,15 @@ def run(args: argparse.Namespace) -> dict:
 # ------------------------------------------------------------------------------ compare
 def compare(args: argparse.Namespace) -> dict:
     """Outcome agreement of two runs of one set, every disagreement, final-state equality."""
-    a, b = np.load(args.a), np.load(args.b)
+    a, b = _subset(np.load(args.a), np.load(args.b)), _subset(np.load(args.b), np.load(args.a))
+    if not len(a["key"]):
+        raise ValueError(f"{args.a} and {args.b} have no trial in common")
     if a["key"].tolist() != b["key"].tolist():
-        raise ValueError(f"{args.a} and {args.b} are runs of different trial sets")
+        raise ValueError(f"{args.a} and {args.b} list their trials in different orders")
     cases = {}
     if args.set:
         cases = {c["key"]: c for c in json.loads((Path(args.set) / "cases.json").read_text())}
-    det_a, det_b = json.loads(str(a["details"])), json.loads(str(b["details"]))
+    det_a, det_b = a["details"], b["details"]
     n = len(a["key"])
     differ = []
     for i in range(n):
@@ -192,6 +198,15 @@ def compare(args: argparse.Namespace) -> dict:
     return result
 
 
+def _subset(run: np.lib.npyio.NpzFile, other: np.lib.npyio.NpzFile) -> dict:
+    """The rows of ``run`` whose keys ``other`` has too, in ``run``'s order."""
+    keep = np.isin(run["key"], other["key"])
+    out = {k: run[k][keep] for k in ("key", "outcome", "lift", "sim_s", "cpu_s", "final")}
+    out["details"] = [d for d, k in zip(json.loads(str(run["details"])), keep, strict=True)
+                      if k]
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -211,6 +226,9 @@ def main(argv: list[str] | None = None) -> int:
     rn.add_argument("--control-hz", type=float)
     rn.add_argument("--check-hz", type=float)
     rn.add_argument("--limit", type=int, default=0, help="only the first N cases")
+    rn.add_argument("--keys", help="only these cases (comma list of keys)")
+    rn.add_argument("--shift-mm", type=float, default=0.0,
+                    help="move each pre-grasp this far along its approach (sensitivity)")
     cmp_ = sub.add_parser("compare", help="outcome agreement of two runs")
     cmp_.add_argument("a")
     cmp_.add_argument("b")

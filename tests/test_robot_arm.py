@@ -91,3 +91,36 @@ def test_operational_space_law_holds_and_tracks_a_pose():
         run_control(scene, arm, 1.0)
         deflection[scale] = np.linalg.norm(scene.palm_pose()[:3, 3] - start[:3, 3])
     assert deflection[0.01] > 10 * deflection[1.0]
+
+
+def test_task_space_torques_are_the_textbook_formula_to_the_last_bit():
+    """The buffered law is ``tau = J^T (J M^-1 J^T + 1e-6 I)^-1 (kp e - kd v)`` computed the
+    plain way (numpy, fresh arrays): identical numbers, so speed work cannot move outcomes."""
+    import mujoco
+
+    from shapegrasp_env.sim.arm import pose_error
+
+    scene = build_scene("table")
+    m, d = scene.model, scene.data
+    d.qvel[scene.arm_dofadr] = (0.3, -0.2, 0.1, 0.5, -0.4, 0.2)
+    mujoco.mj_forward(m, d)
+    arm = ArmController(scene)
+    goal = scene.palm_pose()
+    goal[:3, 3] += (0.03, -0.02, 0.04)
+    goal[:3, :3] = goal[:3, :3] @ np.array([[1, 0, 0], [0, 0.8, -0.6], [0, 0.6, 0.8]])
+    for scale in (1.0, 0.01, 1.0):
+        arm.hold_pose(goal, scale)
+        arm.update()
+        jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+        mujoco.mj_jacSite(m, d, jacp, jacr, scene.palm_site)
+        J = np.vstack([jacp, jacr])
+        Minv_JT = np.zeros((6, m.nv))
+        mujoco.mj_solveM(m, d, Minv_JT, J)
+        Lam = np.linalg.inv(J @ Minv_JT.T + 1e-6 * np.eye(6))
+        site = scene.palm_site
+        e = pose_error(goal, d.site_xpos[site], d.site_xmat[site].reshape(3, 3))
+        w = 2.0 * np.pi * 3.0
+        kp = np.array([w * w] * 6) * scale
+        kd = 2.0 * np.sqrt(kp)
+        expected = (J.T @ (Lam @ (kp * e - kd * (J @ d.qvel))))[scene.arm_dofadr]
+        assert np.array_equal(d.ctrl[scene.arm_act], expected), scale

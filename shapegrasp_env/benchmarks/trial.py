@@ -13,7 +13,9 @@ no controller, checks or Python around them (``floor_wall_s``, ``floor_cpu_s``,
 floor_wall_s per trial: what the controller costs on top of the physics; ``floor_cpu_ratio``
 and ``floor_cpu_realtime_factor``: the same from the thread's CPU times).
 ``floor_replay_max_diff`` is the largest difference between the replay's final qpos/qvel and
-the trial's (0: the controls are the whole input the physics had).
+the trial's (0: the controls are the whole input the physics had). ``--schedule coarse`` times
+the trial under ``sim.schedule.COARSE`` (timestep, control rate; reported as ``schedule``,
+``timestep``, ``control_hz``).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import numpy as np
 from shapegrasp_env.sim.hand_frame import hand_pose
 from shapegrasp_env.sim.object_spec import GeomSpec, ObjectSpec
 from shapegrasp_env.sim.scene import OBJECT_SITE_XY, TABLE_TOP_Z, PlacedObject, build_scene
+from shapegrasp_env.sim.schedule import SCHEDULES, get_schedule
 from shapegrasp_env.sim.trial import TrialConfig, run_grasp_trial
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
@@ -36,6 +39,8 @@ _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--repeats", type=int, default=5, help="trials to time (median reported)")
     parser.add_argument("--hold-s", type=float, default=10.0, help="hold time of each trial")
+    parser.add_argument("--schedule", default="reference", choices=sorted(SCHEDULES),
+                        help="physics timestep and control rate (sim/schedule.py)")
 
 
 class StepRecorder:
@@ -82,6 +87,8 @@ def _state(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
 def run(args: argparse.Namespace) -> dict:
     if args.repeats < 1:
         raise ValueError(f"--repeats must be >= 1, got {args.repeats}")
+    schedule = get_schedule(getattr(args, "schedule", "reference"))
+    trial_config = TrialConfig(hold_s=args.hold_s, arm=schedule.arm_config())
     x, y = OBJECT_SITE_XY
     z = TABLE_TOP_Z + 0.08
     cylinder = ObjectSpec("cylinder", (GeomSpec("cylinder", (0.035, 0.08)),), mass=0.3)
@@ -89,11 +96,12 @@ def run(args: argparse.Namespace) -> dict:
     walls, cpus, sims, successes = [], [], [], 0
     floor_walls, floor_cpus, ratios, diffs = [], [], [], []
     for _ in range(args.repeats):
-        scene = build_scene("table", [PlacedObject(cylinder, (x, y, z))])
+        scene = build_scene("table", [PlacedObject(cylinder, (x, y, z))],
+                            schedule.scene_config())
         start = _state(scene.model, scene.data)
         with StepRecorder(scene.data) as recorder:
             cpu0 = time.thread_time()
-            out = run_grasp_trial(scene, pose, "cylindrical", TrialConfig(hold_s=args.hold_s))
+            out = run_grasp_trial(scene, pose, "cylindrical", trial_config)
             cpus.append(time.thread_time() - cpu0)
         walls.append(out.wall_time)
         sims.append(out.sim_time)
@@ -115,4 +123,5 @@ def run(args: argparse.Namespace) -> dict:
             "floor_realtime_factor": sim / floor_wall, "floor_ratio": statistics.median(ratios),
             "floor_cpu_ratio": cpu_ratio,
             "floor_cpu_realtime_factor": sim / statistics.median(floor_cpus),
-            "floor_replay_max_diff": max(diffs)}  # fmt: skip
+            "floor_replay_max_diff": max(diffs), "schedule": getattr(args, "schedule", "reference"),
+            "timestep": schedule.timestep, "control_hz": schedule.control_hz}  # fmt: skip
