@@ -10,6 +10,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 from synthetic_collection import write_collection
 
+from policies import make_policy
 from shapegrasp_env.envs.replay import ReplayEnv, split_by_object
 from shapegrasp_env.evaluation.collection import load_collection
 
@@ -146,3 +147,27 @@ def test_the_vectorized_replay_pays_the_same_outcomes_and_is_seeded(data) -> Non
 
     assert run(5) == run(5)
     assert run(5) != run(6)
+
+
+def test_a_policy_that_knows_the_outcomes_reaches_the_ceiling(data, capsys) -> None:
+    from shapegrasp_env.evaluation.replay_eval import main, oracle_success, replay_success
+
+    env = ReplayEnv(data)
+
+    class Knows:
+        """Grasps a slot that held at this table if there is one, else moves on."""
+
+        def predict(self, obs, action_masks=None, deterministic=True):
+            table = int(np.flatnonzero((env.features == obs["candidates"]).all(axis=(1, 2)))[0])
+            held = np.flatnonzero(env.outcomes[table] == 1)
+            return (int(held[0]) if held.size else env.next_viewpoint_action), None
+
+    ceiling = oracle_success(env)
+    assert 0.5 < ceiling < 1.0
+    result = replay_success(Knows(), env)
+    assert result["success_rate"] == ceiling and result["episodes"] == len(env.episodes)
+    assert result["grasps"] == result["successes"]  # it never grasps a slot that failed
+    descriptor = replay_success(make_policy("descriptor", env), env)
+    assert descriptor["success_rate"] <= ceiling
+    assert main(["--data", "/nonexistent/collection"]) == 2
+    assert "no run.json" in capsys.readouterr().err

@@ -53,3 +53,54 @@ def replay_success(policy: Any, env: ReplayEnv) -> dict[str, Any]:
 def oracle_success(env: ReplayEnv) -> float:
     """Share of the env's episodes in which some recorded slot of some table held."""
     return float(np.mean([env.could_succeed(int(e)) for e in env.episodes]))
+
+
+def compare_on_collection(data: Any, model: str | None = None,
+                          policies: tuple[str, ...] = ("descriptor", "centroid"),
+                          ) -> dict[str, Any]:
+    """Every policy (and ``model``, as ``learned``) on every usable episode of a collection
+    (its folder or ``load_collection``'s arrays): the same recorded tables and trials."""
+    from policies import make_policy
+
+    env = ReplayEnv(data)
+    out: dict[str, Any] = {"episodes": len(env.episodes), "oracle_success_rate":
+                           oracle_success(env)}
+    for name in policies:
+        out[name] = replay_success(make_policy(name, env), env)
+    if model is not None:
+        out["learned"] = replay_success(make_policy("learned", env, model=model), env)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m shapegrasp_env.evaluation.replay_eval --data DIR [--model ZIP]``."""
+    import argparse
+    import json
+    import sys
+
+    p = argparse.ArgumentParser(description="Policies on a trial collection's recorded tables "
+                                "and outcomes (exact counterfactuals, no simulation).")
+    p.add_argument("--data", required=True, help="collection folder (scripts/collect.py)")
+    p.add_argument("--model", help="a learned model .zip (reported as 'learned')")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    args = p.parse_args(argv)
+    try:
+        result = compare_on_collection(args.data, args.model)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    print(f"{result['episodes']} episodes; some recorded slot held in "
+          f"{result['oracle_success_rate']:.1%}")
+    for name in ("learned", "descriptor", "centroid"):
+        if name in result:
+            r = result[name]
+            print(f"{name:10s} {r['successes']:4d} / {r['episodes']}  {r['success_rate']:.1%}  "
+                  f"(grasps {r['grasps']}, next-viewpoint steps {r['next_viewpoint_steps']})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
