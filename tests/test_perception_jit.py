@@ -147,3 +147,17 @@ def test_segment_overlap_and_pixel_lists_match_numpy(monkeypatch):
         x, y = _both(monkeypatch, lambda p=pixels, la=lab, c=cnt: _best_iou(p, la, c))
         assert x == y
     assert x == 0.0
+
+
+def test_volume_mask_matches_numpy():
+    """The refinement objective's hand-volume test, points on the bounds included."""
+    rng = np.random.default_rng(2)
+    local = rng.uniform(-0.15, 0.15, (6, 3, 400))
+    local[0, 0, :5] = 0.1  # exactly on |x| = half_x: outside
+    local[1, 2, :5] = 0.0  # exactly on z = -z_behind: outside
+    inside, count = jit.inside_volume(local, 0.1, 0.04, 0.0, 0.12)
+    x, y, z = local[:, 0], local[:, 1], local[:, 2]
+    mask = (np.abs(x) < 0.1) & (np.abs(y) < 0.04) & (z > -0.0) & (z < 0.12)
+    assert count.sum() > 0
+    assert np.array_equal(inside, mask.astype(float))
+    assert np.array_equal(count, mask.sum(axis=1))

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import minimize
 
+from shapegrasp_env.perception import jit
 from shapegrasp_env.perception.config import PerceptionConfig, RefineConfig
 from shapegrasp_env.perception.normals import SurfaceImage
 from shapegrasp_env.perception.pregrasp import PreGrasp, Region
@@ -160,11 +161,16 @@ class _VolumeObjective:
         local = np.empty((len(qs), 3, len(self.pts)))
         for g in range(len(qs)):
             np.matmul(R[g].T, self.pts_t - t[g][:, None], out=local[g])
-        x, y, z = local[:, 0], local[:, 1], local[:, 2]
-        inside = ((np.abs(x) < rc.volume_half_x) & (np.abs(y) < rc.volume_half_y)
-                  & (z > -rc.volume_z_behind) & (z < self.reach))
-        count = inside.sum(axis=1)
-        mean_n = inside.astype(float) @ self.nrm
+        if jit.ENABLED:  # the same mask and counts, compiled
+            inside, count = jit.inside_volume(local, rc.volume_half_x, rc.volume_half_y,
+                                              rc.volume_z_behind, self.reach)
+        else:
+            x, y, z = local[:, 0], local[:, 1], local[:, 2]
+            mask = ((np.abs(x) < rc.volume_half_x) & (np.abs(y) < rc.volume_half_y)
+                    & (z > -rc.volume_z_behind) & (z < self.reach))
+            count = mask.sum(axis=1)
+            inside = mask.astype(float)
+        mean_n = inside @ self.nrm
         length = np.linalg.norm(mean_n, axis=1)
         e = mean_n / np.maximum(length, 1e-12)[:, None]
         align = np.einsum("gi,gi->g", -R[:, :, 2], e) * (count > 0)

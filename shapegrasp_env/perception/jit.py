@@ -295,3 +295,22 @@ def best_iou(pixels, labels, counts):
             best = lab
     i = inter[best]
     return i / (len(pixels) + counts[best] - i)
+
+
+@_compile
+def inside_volume(local, half_x, half_y, z_behind, reach):
+    """The refinement objective's volume test on (G, 3, n) hand-frame coordinates: the (G, n)
+    0/1 float64 mask of ``|x| < half_x, |y| < half_y, -z_behind < z < reach`` and the count
+    per pose (``environment._VolumeObjective.__call__``)."""
+    G, _, n = local.shape
+    inside = np.zeros((G, n))
+    count = np.zeros(G, np.intp)
+    for g in range(G):
+        c = 0
+        for i in range(n):
+            if (abs(local[g, 0, i]) < half_x and abs(local[g, 1, i]) < half_y
+                    and local[g, 2, i] > -z_behind and local[g, 2, i] < reach):
+                inside[g, i] = 1.0
+                c += 1
+        count[g] = c
+    return inside, count
