@@ -8,10 +8,10 @@ by trial.
     python scripts/probe.py ... the same flags ... --out runs/changes/after
     python scripts/trial_changes.py runs/changes/before runs/changes/after
 
-Rows are matched by (episode, table step, slot). For a physics-only change the candidate
-tables are the same (checked: identical features and masks, else the row says ``table
-changed``); a perception change moves pre-grasps, and then the comparison is per episode
-(oracle, descriptor) and over the reasons, not per trial. Prints the outcome counts before and
+Trials are matched by (episode, table step, slot) where the slot holds the same candidate
+before and after (identical observation row). For a physics-only change every table is the
+same (reported: tables with different candidates); after a perception change only the
+candidates it left unchanged are matched, the totals cover all. Prints the outcome counts before and
 after, the transition matrix of outcomes of matched trials, the oracle (some first-view
 candidate holds) and, with ``--list``, every trial whose outcome changed. ``--json FILE``
 writes all of it. Exit status 0; 2 with a one-line message on bad input.
@@ -65,8 +65,8 @@ def compare(before_dir: str | Path, after_dir: str | Path) -> dict:
     transitions: Counter = Counter()
     changed = []
     for key in keys:
-        if not same_table.get(key[:2], False):
-            continue
+        if not np.array_equal(a["features"][ra[key]], b["features"][rb[key]]):
+            continue  # another candidate in this slot (a perception change)
         oa, ob = _outcome(a, ra[key]), _outcome(b, rb[key])
         transitions[(oa, ob)] += 1
         if oa != ob:
@@ -94,7 +94,8 @@ def compare(before_dir: str | Path, after_dir: str | Path) -> dict:
 def render(result: dict, list_changes: bool) -> str:
     lines = [f"before: {result['before']}", f"after:  {result['after']}",
              f"tables compared: {result['tables_compared']} "
-             f"({result['tables_changed']} with different candidates: not matched by trial)"]
+             f"({result['tables_changed']} with different candidates); trials matched: "
+             f"{sum(t['n'] for t in result['transitions'])}"]
     for name in ("totals_before", "totals_after"):
         t = result[name]
         parts = ", ".join(f"{o} {n}" for o, n in t["outcomes"].items() if n)

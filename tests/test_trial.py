@@ -296,3 +296,27 @@ def test_bad_guard_options_are_rejected():
         TrialConfig(guard_on="table")
     with pytest.raises(ValueError, match="after_contact"):
         TrialConfig(after_contact="halt")
+
+
+def _plate_from_above(radius: float):
+    """Disk pre-grasp of a 2 cm plate: approach along its normal, palm 7 cm off the face."""
+    h = 0.02
+    plate = ObjectSpec("plate", (GeomSpec("cylinder", (radius, h / 2)),), mass=0.2)
+    scene = build_scene("table", [PlacedObject(plate, (X, Y, TABLE_TOP_Z + h / 2))])
+    pose = hand_pose((X, Y, TABLE_TOP_Z + h + 0.07), approach=(0, 0, -1), y_axis=(0, 1, 0))
+    return run_grasp_trial(scene, pose, "spherical", TrialConfig(hold_s=1.0))
+
+
+def test_disk_grasp_needs_the_rim_inside_the_open_fingertips():
+    """The open spherical preshape's fingertips land 6.4-8.3 cm from the palm axis: they
+    slide in on the table and close on a small plate's rim, and land on a large plate's face
+    (nothing to close on). Perception's disk size limit lies between the two."""
+    from shapegrasp_env.perception.config import DiskConfig
+
+    small = _plate_from_above(0.05)
+    assert small.success, small.reason
+    assert small.details["first_touch"] == "environment"  # the fingertips reached the table
+    large = _plate_from_above(0.09)
+    assert large.reason == "no_contact"
+    assert large.details["first_touch"] is None  # on the face: the table was never reached
+    assert 0.05 < DiskConfig().max_radius < 0.09

@@ -184,9 +184,13 @@ class DiskConfig:
 
     enabled: bool = True
     min_radius: float = 0.02  # as the spherical preshape
-    # max: approached along its normal the open fingertips reach 0.05 + 0.12 m from the palm
-    # centre and close onto the rim from outside: a plate of r ~ 0.12 m still fits
-    max_radius: float = 0.12
+    # max: approached along its normal the open spherical preshape's fingertips land 6.4 cm
+    # (fingers 1/2, pre-closed) and 8.3 cm (finger 3) from the palm axis and must land beyond
+    # the rim to close on it from outside. Chosen on generated objects (procedural_seed 7,
+    # 80 table episodes, docs/robot.md): of 43 disk candidate trials, every hold had a
+    # perceived r <= 0.078 m; the 18 above 0.079 m all failed (no_contact: fingertips on the
+    # face). Was 0.12.
+    max_radius: float = 0.08
     circularity_exponent: float = 2.0  # sharpens hull/circle ratio against boxes
 
     def __post_init__(self) -> None:
