@@ -97,3 +97,20 @@ def test_paper_clutter_layout_five_objects_stacked_and_touching() -> None:
             table.reset(seed=0, options={"layout": "paper"})
     finally:
         table.close()
+
+
+def test_probe_strategies_tries_each_best_slot_at_each_friction_from_one_observation() -> None:
+    env = gym.make("shapegrasp_env:ShapeGrasp-Table-v0", fast=True, hold_s=0.5)
+    try:
+        rows = findings.probe_strategies(env, 0, {"object": "tennis_ball",
+                                                  "placement": "upright"},
+                                         ("sphere", "disk"), frictions=(None, 0.05))
+        pair_friction = env.unwrapped._scene.model.pair_friction[:, 0].copy()
+    finally:
+        env.close()
+    sphere = [r for r in rows if r["strategy"] == "sphere"]
+    assert [r["friction"] for r in sphere] == [None, 0.05]
+    assert sphere[0]["best_score"] >= 0.5 and sphere[0]["preshape"] == "spherical"
+    assert sphere[0]["success"]  # the default ball grasp holds (tests/test_sphere_grasp.py)
+    assert any("|tennis_ball" in pair for pair in sphere[0]["contacts"]["close"])
+    assert pair_friction == pytest.approx(np.sqrt(0.5 * 0.9))  # override undone
