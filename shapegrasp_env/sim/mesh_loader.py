@@ -15,11 +15,12 @@ physics and sensing. CoACD runs in a child process with a time limit (``decompos
 and its result is cached on disk (``sim/decomposition.py``), so only the first load of a mesh
 pays its seconds.
 
-Checked at load: every vertex finite (a NaN/inf coordinate is an error, never dropped); a
-closed mesh wound inside out (negative volume) or inconsistently is re-wound with a
-``MeshWarning``; a mass computed from a volume that is not positive or under
-``MIN_VOLUME_M3`` is an error; every option is in its range. A file that cannot be used raises
-``MeshLoadError`` naming the file and the reason.
+Checked at load: at most ``MAX_TRIANGLES`` triangles (more is an error that names the
+decimation helper, ``python -m shapegrasp_env.sim.decimate``); every vertex finite (a NaN/inf
+coordinate is an error, never dropped); a closed mesh wound inside out (negative volume) or
+inconsistently is re-wound with a ``MeshWarning``; a mass computed from a volume that is not
+positive or under ``MIN_VOLUME_M3`` is an error; every option is in its range. A file that
+cannot be used raises ``MeshLoadError`` naming the file and the reason.
 """
 
 from __future__ import annotations
@@ -44,6 +45,10 @@ DEFAULT_DENSITY = 400.0  # kg/m^3: between hollow household items and solid plas
 MIN_EXTENT_M = 0.005
 MAX_EXTENT_M = 1.0  # anything larger is almost surely not in metres
 MIN_VOLUME_M3 = 1e-8  # 10 mm^3 (4 mg at the default density): a mass from less is not real
+# Most triangles in a mesh file. Measured on the busy 2-core machine (convex meshes, the worst
+# case: every vertex on the hull): 200k triangles reset in 0.8 s of CPU with +0.43 GB RSS,
+# 600k in 2.0 s with +1.1 GB (the 2 s / 1 GB targets), so the limit leaves a margin.
+MAX_TRIANGLES = 300_000
 
 
 class MeshLoadError(ValueError):
@@ -137,6 +142,13 @@ def _read_mesh(path: Path):
         raise MeshLoadError(f"{path}: cannot be read as a mesh: {exc}") from exc
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.vertices) == 0 or len(mesh.faces) == 0:
         raise MeshLoadError(f"{path}: contains no triangles (empty or not a mesh)")
+    if len(mesh.faces) > MAX_TRIANGLES:
+        raise MeshLoadError(
+            f"{path}: has {len(mesh.faces):,} triangles, more than the limit of "
+            f"{MAX_TRIANGLES:,} (resets would take seconds and gigabytes); decimate it and use "
+            f"the result in its place: python -m shapegrasp_env.sim.decimate {path} "
+            f"OUT{path.suffix.lower()} --faces {MAX_TRIANGLES // 2}"
+        )
     raw = np.asarray(mesh.vertices, dtype=np.float64)
     bad = ~np.isfinite(raw).all(axis=1)
     if bad.any():

@@ -3,10 +3,20 @@
 An ``ObjectSpec`` is a rigid body made of one or more collision geoms (primitives or convex
 meshes) with a total mass and a friction coefficient. ``add_object`` attaches it to a
 ``mujoco.MjSpec`` as a free body, which is how every scene gets its objects.
+
+Scenes are compiled anew every episode, so what a mesh costs to compile is paid at every reset:
+MuJoCo's convex hull, inertia and ray-casting tree of a 200k-triangle mesh take ~1.4 s of CPU.
+So a mesh geom is handed to MuJoCo as a binary ``.msh`` asset named by a hash of its content
+(``GeomSpec.mesh_asset``), which MuJoCo's asset cache (500 MB by default) recognises: it
+processes each distinct mesh once per process and reuses the result in every later compile
+(the same float32 vertices and faces as ``uservert``/``userface``, so the compiled model is the
+same). The volume used to share an object's mass (a convex hull for meshes) is likewise
+computed once per geom.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass, field
 
@@ -23,6 +33,10 @@ GEOM_KINDS = ("sphere", "cylinder", "box", "capsule", "ellipsoid", "mesh")
 TORSIONAL_FRICTION_M = 0.005
 ROLLING_FRICTION_M = 0.001
 OBJECT_CONDIM = 6
+
+# In-memory folder of the mesh assets. An absolute name is used as it is, not joined to a
+# scene file's folder, so every spec (a scene, the loader's check) shares one cache entry.
+MESH_ASSET_DIR = "/shapegrasp_meshes"
 
 _MJ_GEOM = {
     "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
@@ -64,7 +78,40 @@ class GeomSpec:
             raise ValueError(f"{self.kind} geom needs positive finite sizes, got {self.size}")
 
     def volume(self) -> float:
-        """Geometric volume, used to share the object's mass among its geoms."""
+        """Geometric volume, used to share the object's mass among its geoms (computed once)."""
+        return self._memo("_volume", self._compute_volume)
+
+    def mesh_asset(self) -> tuple[str, bytes]:
+        """A mesh geom as MuJoCo's binary ``.msh`` file: (name from a hash of it, content).
+
+        The layout is MuJoCo's: int32 counts (vertices, normals, texture coordinates, faces),
+        then float32 vertices and int32 faces; no faces lets MuJoCo take the convex hull's, as
+        for ``uservert`` alone. Built once per geom.
+        """
+        if self.kind != "mesh":
+            raise ValueError(f"a {self.kind} geom has no mesh asset")
+        return self._memo("_mesh_asset", self._build_mesh_asset)
+
+    def _memo(self, key: str, compute):
+        """``compute()`` once per geom, kept on the (frozen) instance under ``key``."""
+        cached = self.__dict__.get(key)
+        if cached is None:
+            cached = compute()
+            object.__setattr__(self, key, cached)
+        return cached
+
+    def _build_mesh_asset(self) -> tuple[str, bytes]:
+        vert = np.ascontiguousarray(self.vertices, dtype=np.float32)
+        face = (
+            np.zeros((0, 3), dtype=np.int32)
+            if self.faces is None
+            else np.ascontiguousarray(self.faces, dtype=np.int32)
+        )
+        header = np.array([len(vert), 0, 0, len(face)], dtype=np.int32)
+        content = header.tobytes() + vert.tobytes() + face.tobytes()
+        return f"{MESH_ASSET_DIR}/{hashlib.sha256(content).hexdigest()[:32]}.msh", content
+
+    def _compute_volume(self) -> float:
         s = self.size
         if self.kind == "sphere":
             return 4.0 / 3.0 * math.pi * s[0] ** 3
@@ -112,8 +159,9 @@ def add_object(
 ) -> str:
     """Attach ``obj`` to ``spec``'s world as a free body at ``pos``/``quat``; return its name.
 
-    Geoms get names ``<body>/g<i>``; mesh assets ``<body>/mesh<i>``. The mass is shared among
-    the geoms by volume so the inertia follows the shape.
+    Geoms get names ``<body>/g<i>``; mesh assets ``<body>/mesh<i>`` (read from the spec's
+    in-memory files, see the module docstring). The mass is shared among the geoms by volume
+    so the inertia follows the shape.
     """
     name = body_name or obj.name
     body = spec.worldbody.add_body(
@@ -135,10 +183,9 @@ def add_object(
         )
         if geom.kind == "mesh":
             mesh_name = f"{name}/mesh{i}"
-            mesh = spec.add_mesh(name=mesh_name)
-            mesh.uservert = np.asarray(geom.vertices, dtype=np.float64).ravel().tolist()
-            if geom.faces is not None:
-                mesh.userface = np.asarray(geom.faces, dtype=np.int32).ravel().tolist()
+            file_name, content = geom.mesh_asset()
+            spec.assets = {**spec.assets, file_name: content}  # MuJoCo caches it by content
+            spec.add_mesh(name=mesh_name, file=file_name)
             kwargs["meshname"] = mesh_name
         else:
             size = list(geom.size) + [0.0] * (3 - len(geom.size))
