@@ -2,10 +2,13 @@
 
 A convex ellipsoid mesh of ``--triangles`` triangles (a Fibonacci lattice of vertices and its
 hull) stands on the table with the robot; the result times the scene build (MuJoCo compiling
-the scene: not the sensor's part) and then the sensor's setup on it (``DepthSensor(model)``,
-which every env reset does), with the peak resident memory the setup added
-(``sensor_extra_rss_mb``: Linux's high-water mark, reset just before) and what it keeps
-(``sensor_retained_rss_mb``), then the wall time of a few noisy frames with the mesh in view.
+the scene: not the sensor's part), once as the first reset pays it and once as every later one
+does (``scene_rebuild_*``: the processed mesh comes from MuJoCo's asset cache; ``reset_cpu_s``
+= rebuild + sensor setup, a reset's CPU seconds before settling and the first frame), then the
+sensor's setup on it (``DepthSensor(model)``, which every env reset does), with the peak
+resident memory the setup added (``sensor_extra_rss_mb``: Linux's high-water mark, reset just
+before) and what it keeps (``sensor_retained_rss_mb``), then the wall time of a few noisy
+frames with the mesh in view.
 """
 
 from __future__ import annotations
@@ -63,11 +66,14 @@ def run(args: argparse.Namespace) -> dict:
     v, f = ellipsoid_mesh(args.triangles)
     obj = ObjectSpec("big_mesh", (GeomSpec("mesh", vertices=v, faces=f),), mass=0.3)
     x, y = scenes.OBJECT_SITE_XY
-    t0 = time.perf_counter()
-    scene = scenes.build_scene(
-        "table", [scenes.PlacedObject(obj, (x, y, scenes.TABLE_TOP_Z + 0.0605))]
-    )
-    build_s = time.perf_counter() - t0
+    placed = [scenes.PlacedObject(obj, (x, y, scenes.TABLE_TOP_Z + 0.0605))]
+    t0, c0 = time.perf_counter(), time.process_time()
+    scene = scenes.build_scene("table", placed)
+    build_s, build_cpu_s = time.perf_counter() - t0, time.process_time() - c0
+    # every later reset builds the scene again: MuJoCo's asset cache has the processed mesh
+    t0, c0 = time.perf_counter(), time.process_time()
+    scene = scenes.build_scene("table", placed)
+    rebuild_s, rebuild_cpu_s = time.perf_counter() - t0, time.process_time() - c0
 
     rss0 = _rss_mb("VmRSS")
     exact_peak = _reset_peak()
@@ -90,6 +96,10 @@ def run(args: argparse.Namespace) -> dict:
         "triangles": int(scene.model.mesh_facenum.max()),
         "vertices": int(scene.model.mesh_vertnum.max()),
         "scene_build_s": round(build_s, 3),
+        "scene_build_cpu_s": round(build_cpu_s, 3),
+        "scene_rebuild_s": round(rebuild_s, 3),
+        "scene_rebuild_cpu_s": round(rebuild_cpu_s, 3),
+        "reset_cpu_s": round(rebuild_cpu_s + setup_cpu_s, 3),
         "sensor_setup_s": round(setup_s, 3),
         "sensor_setup_cpu_s": round(setup_cpu_s, 3),
         "sensor_extra_rss_mb": round(peak - rss0, 1),
