@@ -51,7 +51,10 @@ class TrialConfig:
     """Lift distance (paper: 30 cm)."""
     hold_s: float = 10.0
     """Hold time after the lift (paper: 10 s)."""
-    approach_s: float = 1.0
+    approach_s: float = 1.5
+    """Duration of the approach line from the intermediate pose (10 cm). Chosen on generated
+    objects (docs/robot.md): 1.5 s holds 128 of 249 first-view trials vs 124 at 1.0 s, the
+    hand meeting the table at lower speed (median largest contact force 23 N vs 31 N)."""
     compliant_fraction: float = 0.2
     """Final fraction of the approach path run with lowered gains (``guarded=False`` only)."""
     guarded: bool = True
