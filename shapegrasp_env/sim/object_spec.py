@@ -82,12 +82,7 @@ class GeomSpec:
         return self._memo("_volume", self._compute_volume)
 
     def mesh_asset(self) -> tuple[str, bytes]:
-        """A mesh geom as MuJoCo's binary ``.msh`` file: (name from a hash of it, content).
-
-        The layout is MuJoCo's: int32 counts (vertices, normals, texture coordinates, faces),
-        then float32 vertices and int32 faces; no faces lets MuJoCo take the convex hull's, as
-        for ``uservert`` alone. Built once per geom.
-        """
+        """This mesh geom's ``mesh_asset`` (name, content), built once per geom."""
         if self.kind != "mesh":
             raise ValueError(f"a {self.kind} geom has no mesh asset")
         return self._memo("_mesh_asset", self._build_mesh_asset)
@@ -101,15 +96,7 @@ class GeomSpec:
         return cached
 
     def _build_mesh_asset(self) -> tuple[str, bytes]:
-        vert = np.ascontiguousarray(self.vertices, dtype=np.float32)
-        face = (
-            np.zeros((0, 3), dtype=np.int32)
-            if self.faces is None
-            else np.ascontiguousarray(self.faces, dtype=np.int32)
-        )
-        header = np.array([len(vert), 0, 0, len(face)], dtype=np.int32)
-        content = header.tobytes() + vert.tobytes() + face.tobytes()
-        return f"{MESH_ASSET_DIR}/{hashlib.sha256(content).hexdigest()[:32]}.msh", content
+        return mesh_asset(self.vertices, self.faces)
 
     def _compute_volume(self) -> float:
         s = self.size
@@ -126,6 +113,21 @@ class GeomSpec:
         from scipy.spatial import ConvexHull
 
         return float(ConvexHull(np.asarray(self.vertices, dtype=float)).volume)
+
+
+def mesh_asset(vertices: np.ndarray, faces: np.ndarray | None) -> tuple[str, bytes]:
+    """A mesh as MuJoCo's binary ``.msh`` file: (name from a hash of it, content).
+
+    The layout is MuJoCo's: int32 counts (vertices, normals, texture coordinates, faces), then
+    float32 vertices and int32 faces; no faces lets MuJoCo take the convex hull's, as for
+    ``uservert`` alone. Put it in a spec's ``assets`` and name it as a mesh's ``file``: MuJoCo
+    then processes each distinct mesh once per process (its asset cache).
+    """
+    vert = np.ascontiguousarray(vertices, dtype=np.float32).reshape(-1, 3)
+    face = np.zeros((0, 3), np.int32) if faces is None else np.ascontiguousarray(faces, np.int32)
+    header = np.array([len(vert), 0, 0, len(face)], dtype=np.int32)
+    content = header.tobytes() + vert.tobytes() + face.tobytes()
+    return f"{MESH_ASSET_DIR}/{hashlib.sha256(content).hexdigest()[:32]}.msh", content
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from shapegrasp_env.perception.camera import CameraIntrinsics
+from shapegrasp_env.sim.object_spec import mesh_asset
 
 NEAR_CLIP_M = 0.05  # bounding boxes are clipped here before projection (see RayModel.view)
 _BOX_EDGES = np.array(
@@ -279,19 +280,21 @@ class RayModel:
         self._fast_ids = np.flatnonzero(fast)
         self._slow = seen & ~fast
         spec = mujoco.MjSpec()
+        assets: dict[str, bytes] = {}
         for i in self._fast_ids:
             kw = dict(
                 contype=0, conaffinity=0, group=0, type=mujoco.mjtGeom(int(model.geom_type[i]))
             )
             if model.geom_type[i] == int(T.mjGEOM_MESH):
                 vert, face = self._mesh_arrays(int(model.geom_dataid[i]))
-                mesh = spec.add_mesh(name=f"m{i}")
-                mesh.uservert = vert.astype(np.float64).ravel()
-                mesh.userface = face.astype(np.int32).ravel()
+                file_name, content = mesh_asset(vert, face)  # MuJoCo caches it by content
+                assets[file_name] = content
+                spec.add_mesh(name=f"m{i}", file=file_name)
                 kw["meshname"] = f"m{i}"
             else:
                 kw["size"] = [float(v) for v in model.geom_size[i]]
             spec.worldbody.add_geom(**kw)
+        spec.assets = assets
         if self._fast_ids.size == 0:  # an empty model still compiles; rays then hit nothing
             spec.worldbody.add_site()
         self._ray_model = rm = spec.compile()
