@@ -58,6 +58,15 @@ def test_one_changed_outcome_is_listed_and_an_other_candidate_is_not_matched(tmp
     assert "held" in trial_changes.render(result, list_changes=True)
 
 
+def test_rows_name_their_episode_object_in_full(tmp_path):
+    """load_collection's per-row object names (the comparison lists them) are whole names."""
+    data = collection.load_collection(write_collection(tmp_path / "a", n_episodes=4))
+    position = {int(e): i for i, e in enumerate(data["episode_index"])}
+    expected = [str(data["episode_object"][position[int(e)]]) for e in data["episode"]]
+    assert data["object"].tolist() == expected
+    assert all(name.startswith("obj_") for name in expected)
+
+
 def test_a_folder_that_is_no_collection_is_one_error_line(tmp_path, capsys):
     a = write_collection(tmp_path / "a", n_episodes=2)
     assert trial_changes.main([str(a), str(tmp_path / "missing")]) == 2

@@ -225,7 +225,7 @@ def _concatenate(shards: list[dict[str, np.ndarray]], features: tuple[str, ...]
         out["seed"].append(np.full(r, s["seed"], dtype=np.int64))
         out["step"].append(s["table_step"][local])
         out["viewpoint"].append(s["table_viewpoint"][local])
-        out["object"].append(np.full(r, s["object"], dtype=np.str_))
+        out["object"].append(np.full(r, str(s["object"])))  # dtype=np.str_ would keep 1 char
         n_tables += t
         n_rows += r
 
