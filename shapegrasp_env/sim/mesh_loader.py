@@ -45,9 +45,9 @@ DEFAULT_DENSITY = 400.0  # kg/m^3: between hollow household items and solid plas
 MIN_EXTENT_M = 0.005
 MAX_EXTENT_M = 1.0  # anything larger is almost surely not in metres
 MIN_VOLUME_M3 = 1e-8  # 10 mm^3 (4 mg at the default density): a mass from less is not real
-# Most triangles in a mesh file. Measured on the busy 2-core machine (convex meshes, the worst
-# case: every vertex on the hull): 200k triangles reset in 0.8 s of CPU with +0.43 GB RSS,
-# 600k in 2.0 s with +1.1 GB (the 2 s / 1 GB targets), so the limit leaves a margin.
+# Most triangles in a mesh file. Env resets measured on the busy 2-core machine (convex
+# meshes, the worst case: every vertex on the hull): 200k triangles 0.5 s CPU, +0.53 GB RSS;
+# 300k 0.7 s, +0.7-0.76 GB; 600k 2.0 s, +1.1 GB (over the 2 s / 1 GB targets).
 MAX_TRIANGLES = 300_000
 
 
