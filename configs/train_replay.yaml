@@ -5,21 +5,21 @@
 scenario: table
 policy: slot
 data: null
-val_fraction: 0.2
+val_fraction: 0.3
 split_seed: 0
-timesteps: 200000
+timesteps: 40960
 n_envs: 32            # replayed in numpy together (evaluation/replay_vec_env.py)
 seed: 0
-eval_freq: 10000       # total env steps between validations (every validation episode once)
+eval_freq: 2048        # total env steps between validations (every validation episode once)
 checkpoint_freq: 100000
 ppo:
-  learning_rate: 0.0003
+  learning_rate: 0.001  # chosen over 3e-4 on held-out objects (policies/models/README.md)
   n_steps: 64          # x 32 envs = 2048 steps per update
   batch_size: 512
   n_epochs: 5
   gamma: 0.99
   gae_lambda: 0.95
   clip_range: 0.2
-  ent_coef: 0.01
+  ent_coef: 0.01        # chosen over 0.0 (same sweep)
   vf_coef: 0.5
   hidden: 64

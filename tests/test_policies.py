@@ -186,3 +186,19 @@ def test_descriptor_beats_a_uniformly_random_valid_slot(tmp_path) -> None:
     table = [[wins["descriptor"], n - wins["descriptor"]], [wins["random"], n - wins["random"]]]
     p = stats.fisher_exact(table, alternative="greater").pvalue
     assert wins["descriptor"] > wins["random"] and p < 0.01, (wins, p)
+
+
+def test_the_shipped_selector_fits_the_env_and_acts_validly(env, observations) -> None:
+    """policies/models/table_selector.zip: what --policy learned uses without --model. It must
+    fit the env's spaces (retrain it when the candidate features change)."""
+    pytest.importorskip("sb3_contrib")
+    if not policies.SHIPPED_MODEL.is_file():
+        pytest.skip("this checkout ships no selector")
+    from sb3_contrib import MaskablePPO
+
+    policy = make_policy("learned", env)
+    plain = MaskablePPO.load(str(policies.SHIPPED_MODEL), device="cpu")
+    for obs, mask in observations:
+        action, _ = policy.predict(obs, action_masks=mask)
+        assert mask[int(action)]
+        assert int(plain.predict(obs, action_masks=mask, deterministic=True)[0]) == int(action)

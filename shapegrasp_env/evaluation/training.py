@@ -13,6 +13,7 @@ import math
 import shutil
 import time
 import warnings
+import zipfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -489,7 +490,18 @@ def _save(model: Any, venv: Any, path: Path) -> Path:
     ``MaskablePPO.load(path).predict(obs)`` works on the env's observation."""
     with _env_space(model, venv):
         model.save(str(path))
+    deflate_zip(path)
     return path
+
+
+def deflate_zip(path: Path) -> None:
+    """Recompress an SB3 zip (SB3 stores it uncompressed; the serialized depth-image space
+    alone is ~1 MB of constant bounds, ~10 kB deflated). ``MaskablePPO.load`` reads both."""
+    tmp = path.with_name(path.name + ".tmp")
+    with zipfile.ZipFile(path) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
+        for item in src.infolist():
+            dst.writestr(item.filename, src.read(item.filename))
+    tmp.replace(path)
 
 
 class _Checkpoint(CheckpointCallback):
