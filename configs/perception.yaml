@@ -102,9 +102,9 @@ disk:
   enabled: true
   # as the spherical preshape
   min_radius: 0.02
-  # max: approached along its normal the open fingertips reach 0.05 + 0.12 m from the palm centre
-  # and close onto the rim from outside: a plate of r ~ 0.12 m still fits
-  max_radius: 0.12
+  # max: the open spherical preshape's fingertips land 6.4-8.3 cm from the palm axis and must land
+  # beyond the rim; chosen on generated objects (every disk hold had r <= 0.078 m; docs/robot.md)
+  max_radius: 0.08
   # sharpens hull/circle ratio against boxes
   circularity_exponent: 2.0
 pregrasp:

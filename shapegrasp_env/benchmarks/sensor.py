@@ -40,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     parser.add_argument("--frames", type=int, default=40, help="frames per viewpoint")
     parser.add_argument("--config", default=None, help="sensor YAML preset (configs/sensor.yaml)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0, help="seed of the noise RNG (default 0)")
 
 
 def measure(obj, config: SensorConfig, frames: int, seed: int) -> dict:
