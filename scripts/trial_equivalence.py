@@ -44,6 +44,9 @@ from shapegrasp_env.sim.trial import TrialConfig, run_grasp_trial
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 SCENARIOS = {"table": "ShapeGrasp-Table-v0", "tripod": "ShapeGrasp-Tripod-v0"}
+DETAIL_KEYS = ("first_touch", "approach_pos_error", "close_s", "contacts_closed",
+               "rise_after_lift", "dropped_after_s", "contacts_end", "error")
+"""Trial details kept per run (to explain disagreements)."""
 
 
 # ------------------------------------------------------------------------------ record
@@ -138,9 +141,7 @@ def run(args: argparse.Namespace) -> dict:
         rows["sim_s"].append(out.sim_time)
         d = scene.data
         finals.append(np.concatenate([d.qpos, d.qvel, d.act, [d.time]]))
-        details.append({k: out.details[k] for k in ("first_touch", "approach_pos_error",
-                                                    "rise_after_lift", "dropped_after_s",
-                                                    "contacts_end", "error")
+        details.append({k: out.details[k] for k in DETAIL_KEYS
                         if k in out.details and out.details[k] is not None})
     width = max(len(f) for f in finals) if finals else 0
     final = np.full((len(finals), width), np.nan)

@@ -8,7 +8,7 @@ MuJoCo's own solver settings (``impratio`` 10, elliptic cones, Newton, line sear
 the scene files set them in every schedule: cutting them changed outcomes.
 
 * ``reference``: 2 ms, 100 Hz (the default of ``SceneConfig`` / ``ArmConfig``).
-* ``coarse``: see ``COARSE``; validated against the reference on a recorded trial set
+* ``coarse``: 5 ms, 50 Hz (``COARSE``); compared with the reference on a recorded trial set
   (docs/robot.md, "Speed"); not the default.
 """
 
@@ -56,8 +56,10 @@ class Schedule:
 
 REFERENCE = Schedule(timestep=0.002, control_hz=100.0)
 COARSE = Schedule(timestep=0.005, control_hz=50.0)
-"""5 ms steps, 10 steps per 20 ms control period (docs/robot.md, "Speed": chosen by the
-measured speed and the outcome agreement with ``REFERENCE`` on the recorded trial set)."""
+"""5 ms steps, 10 steps per 20 ms control period: ~2.3x the reference's speed (benchmark trial
+96-101x real time in CPU time on a loaded core). On 448 recorded trials its outcome agrees
+with ``REFERENCE`` on 88.6 % (the reference against itself with the pre-grasps moved 0.1 mm:
+96.4 %), with the same outcome rates (held 192 vs 194): docs/robot.md, "Speed"."""
 SCHEDULES: dict[str, Schedule] = {"reference": REFERENCE, "coarse": COARSE}
 
 
