@@ -40,7 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--viewpoint", type=int, default=0, help="starting viewpoint (0-4)")
     p.add_argument("--seed", type=int, default=0, help="episode seed")
     p.add_argument("--policy", default="descriptor", help=f"one of {', '.join(POLICY_NAMES)}")
-    p.add_argument("--model", help="model .zip of the learned policy")
+    p.add_argument("--model", help="learned policy .zip (default: the shipped selector)")
     p.add_argument("--fps", type=float, default=10.0,
                    help="frames per second of simulated time (default 10)")
     p.add_argument("--speed", type=float, default=1.0,
@@ -66,8 +66,6 @@ def check_args(args: argparse.Namespace) -> str | None:
         return f"unknown scenario {args.scenario!r}; choose from {', '.join(SCENARIOS)}"
     if args.policy not in POLICY_NAMES:
         return f"unknown policy {args.policy!r}; choose from {', '.join(POLICY_NAMES)}"
-    if args.policy == "learned" and not args.model:
-        return "the learned policy needs --model PATH.zip"
     if args.model and args.policy != "learned":
         return f"--model is only for the learned policy, not {args.policy!r}"
     if args.placement not in ("random", "upright", "lying"):

@@ -121,7 +121,7 @@ def test_video_writer_refuses_what_it_cannot_write(tmp_path) -> None:
         (["--policy", "bogus"], "unknown policy 'bogus'"),
         (["--scenario", "moon"], "unknown scenario 'moon'"),
         (["--camera", "top"], "unknown camera 'top'"),
-        (["--policy", "learned"], "needs --model"),
+        (["--policy", "descriptor", "--model", "m.zip"], "only for the learned policy"),
         (["--object", "soda_can,mug"], "one name"),
     ],
 )
@@ -131,6 +131,11 @@ def test_cli_usage_errors_are_one_line_with_exit_2(argv, message, tmp_path, caps
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1 and "Traceback" not in err
     assert not out.exists()
+
+
+def test_learned_policy_without_model_uses_the_shipped_selector() -> None:
+    args = record_episode.build_parser().parse_args(["--policy", "learned", "--out", "x.mp4"])
+    assert record_episode.check_args(args) is None
 
 
 # ---------------------------------------------------------------------------- with OpenGL
