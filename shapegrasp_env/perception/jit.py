@@ -26,13 +26,13 @@ AVAILABLE = numba is not None
 ENABLED = AVAILABLE and os.environ.get("SHAPEGRASP_JIT", "1") != "0"
 
 
-def _compile(fn):
+def compile_if_available(fn):
     """``numba.njit(cache=True)`` when numba is installed, else the plain function (never
     called then: the callers take the numpy path)."""
     return numba.njit(cache=True, nogil=True)(fn) if AVAILABLE else fn
 
 
-@_compile
+@compile_if_available
 def surface_normals(flat, points, valid, h, w, k, min_valid_fraction, has, curvature, normal):
     """The per-pixel stage of ``normals.estimate_surface`` on the flat (10, H * W) channels:
     fills ``has`` (H * W,), ``curvature`` (H * W,) and ``normal`` (H * W, 3) on the rows
@@ -87,7 +87,7 @@ def surface_normals(flat, points, valid, h, w, k, min_valid_fraction, has, curva
         normal[p, 2] = nz * f
 
 
-@_compile
+@compile_if_available
 def segment_labels(node, z, nx, ny, nz, t_depth, cos_t, depth_floor, h, w):
     """``segmentation._component_labels`` of one threshold set after its node mask (flat
     (H * W,) uint8 ``node``; ``z`` and the normal components flat float32; thresholds as
@@ -149,7 +149,7 @@ def segment_labels(node, z, nx, ny, nz, t_depth, cos_t, depth_floor, h, w):
     return labels
 
 
-@_compile
+@compile_if_available
 def _find(parent, p):
     while parent[p] != p:
         parent[p] = parent[parent[p]]
@@ -157,7 +157,7 @@ def _find(parent, p):
     return p
 
 
-@_compile
+@compile_if_available
 def _union(parent, a, b):
     """Joins the sets of ``a`` and ``b``; the smaller root stays the root."""
     ra, rb = _find(parent, a), _find(parent, b)
@@ -167,7 +167,7 @@ def _union(parent, a, b):
         parent[ra] = rb
 
 
-@_compile
+@compile_if_available
 def sphere_inlier_counts(px, py, pz, nx, ny, nz, seg, c, r, tau, cos_t, eps):
     """Inliers of each of H sphere hypotheses (``c`` (H, 3), ``r`` (H,)) among the points
     of its segment ``seg[h]`` (components (S, M)): ``fitting._sphere_residuals`` and
@@ -190,7 +190,7 @@ def sphere_inlier_counts(px, py, pz, nx, ny, nz, seg, c, r, tau, cos_t, eps):
     return out
 
 
-@_compile
+@compile_if_available
 def cylinder_inlier_counts(px, py, pz, nx, ny, nz, seg, c, u, r, tau, cos_t, eps):
     """As ``sphere_inlier_counts`` for infinite cylinders (axis ``u`` (H, 3) through ``c``):
     ``fitting._cylinder_residuals``."""
@@ -215,7 +215,7 @@ def cylinder_inlier_counts(px, py, pz, nx, ny, nz, seg, c, u, r, tau, cos_t, eps
     return out
 
 
-@_compile
+@compile_if_available
 def plane_inlier_counts(px, py, pz, nx, ny, nz, p0, n0, tau, cos_t):
     """Inliers of (S, K) plane hypotheses (point ``p0``, normal ``n0``: (S, K, 3)) among the
     (S, M) points of their segment, as ``fitting.fit_planes`` scores them."""
@@ -236,7 +236,7 @@ def plane_inlier_counts(px, py, pz, nx, ny, nz, p0, n0, tau, cos_t):
     return out
 
 
-@_compile
+@compile_if_available
 def dilate_square(mask, half):
     """``scipy.ndimage.maximum_filter(mask, size=2 * half + 1)`` of a 2-D uint8 0/1 mask
     (its 'reflect' border adds nothing to a maximum: the window's part inside the image)."""
@@ -257,7 +257,7 @@ def dilate_square(mask, half):
     return out.view(np.bool_)
 
 
-@_compile
+@compile_if_available
 def pixels_of_labels(labels, counts, keep):
     """The sorted pixel indices of each label in ``keep``, concatenated in ``keep``'s order,
     and where each label's run starts (``len(keep) + 1`` offsets): one scan of the image."""
@@ -276,7 +276,7 @@ def pixels_of_labels(labels, counts, keep):
     return out, starts
 
 
-@_compile
+@compile_if_available
 def best_iou(pixels, labels, counts):
     """``segmentation._best_iou``: the largest intersection-over-union of a pixel set with
     the regions of a label image (the first of equal overlaps, as ``np.argmax``)."""
@@ -297,7 +297,7 @@ def best_iou(pixels, labels, counts):
     return i / (len(pixels) + counts[best] - i)
 
 
-@_compile
+@compile_if_available
 def inside_volume(local, half_x, half_y, z_behind, reach):
     """The refinement objective's volume test on (G, 3, n) hand-frame coordinates: the (G, n)
     0/1 float64 mask of ``|x| < half_x, |y| < half_y, -z_behind < z < reach`` and the count

@@ -10,27 +10,14 @@ code runs (the same switch as ``perception/jit.py``).
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
-try:  # optional dependency (the 'fast' extra)
-    import numba
-except ImportError:  # pragma: no cover - depends on the installation
-    numba = None
+from shapegrasp_env.perception.jit import AVAILABLE, ENABLED, compile_if_available
 
-AVAILABLE = numba is not None
-# read by the callers at every call, so tests can switch between the two paths
-ENABLED = AVAILABLE and os.environ.get("SHAPEGRASP_JIT", "1") != "0"
+__all__ = ["AVAILABLE", "ENABLED"]
 
 
-def _compile(fn):
-    """``numba.njit(cache=True)`` when numba is installed, else the plain function (never
-    called then: the callers take the numpy path)."""
-    return numba.njit(cache=True, nogil=True)(fn) if AVAILABLE else fn
-
-
-@_compile
+@compile_if_available
 def interpolate_planes(inv, bi, bj, wv0, wv1, wu0, wu1, plane, c00, rinv, far, depth, cos):
     """``CoarseGrid``'s interpolation: per pixel, inverse depth bilinear in the grid (first
     along the rows, then down), z = 1 / that (0 where it is not > 0 or z > ``far``, float32),
@@ -54,7 +41,7 @@ def interpolate_planes(inv, bi, bj, wv0, wv1, wu0, wu1, plane, c00, rinv, far, d
             cos[k] = c
 
 
-@_compile
+@compile_if_available
 def projector_shadow(z, fb, reverse, shadow):
     """``noise.projector_shadow``: ``shadow[v, u]`` iff ``z[v, u] > 0`` and some pixel right
     of it in the row (left of it if ``reverse``: the row mirrored) has a projector column
@@ -76,7 +63,7 @@ def projector_shadow(z, fb, reverse, shadow):
                 shadow[v, u] = False
 
 
-@_compile
+@compile_if_available
 def edge_band(z, threshold, band):
     """``noise.edge_band``: pixels with a neighbour (4-connected) whose depth differs by more
     than ``threshold`` (float32). ``band`` (bool, same shape) is written."""
@@ -98,7 +85,7 @@ def edge_band(z, threshold, band):
                 band[v + 1, u] = True
 
 
-@_compile
+@compile_if_available
 def axial_quantize(z, theta, normals, consts, levels, zq, keep, risky):
     """``DepthNoise.apply``'s dense stage: per pixel the axial sigma (``noise.axial_sigma``)
     times the normal draw added to z, floored at 1 mm, quantized to the disparity levels
