@@ -192,8 +192,7 @@ def test_the_shipped_selector_fits_the_env_and_acts_validly(env, observations) -
     """policies/models/table_selector.zip: what --policy learned uses without --model. It must
     fit the env's spaces (retrain it when the candidate features change)."""
     pytest.importorskip("sb3_contrib")
-    if not policies.SHIPPED_MODEL.is_file():
-        pytest.skip("this checkout ships no selector")
+    assert policies.SHIPPED_MODEL.is_file(), "--policy learned's default selector is missing"
     from sb3_contrib import MaskablePPO
 
     policy = make_policy("learned", env)
