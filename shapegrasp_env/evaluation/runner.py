@@ -179,7 +179,7 @@ def _prepare(out: Path, run: RunSpec, specs: Sequence[EpisodeSpec], resume: Resu
         records = read_records(episodes_file)
         _rewrite(episodes_file, records)  # drops a torn last line
         return records
-    if resume is True:
+    if resume is True and not run_file.exists():
         require_resumable(out)
     if has_records:
         raise FileExistsError(
@@ -194,14 +194,16 @@ def _prepare(out: Path, run: RunSpec, specs: Sequence[EpisodeSpec], resume: Resu
 
 
 def require_resumable(out: Path) -> None:
-    """``FileNotFoundError`` unless ``out`` holds a run's ``run.json`` (its records stay)."""
+    """``FileNotFoundError`` when ``out`` holds records but no ``run.json`` (the settings they
+    were run with): they can be neither continued nor overwritten (they stay as they are). A
+    folder with neither, new or empty, has nothing to lose: a resume there starts the run."""
     run_file, episodes_file = out / RUN_FILE, out / EPISODES_FILE
-    if not run_file.exists():
-        has_records = episodes_file.exists() and episodes_file.stat().st_size > 0
+    has_records = episodes_file.exists() and episodes_file.stat().st_size > 0
+    if has_records and not run_file.exists():
         raise FileNotFoundError(
-            f"--resume: {run_file} not found, so {out} holds no run to continue"
-            + (f" ({episodes_file} is left as it is)" if has_records else "")
-            + "; drop --resume to start a new run there"
+            f"--resume: {run_file} not found, so the records in {episodes_file} cannot be "
+            "matched to the settings they were run with (they are left as they are); move "
+            "them away or choose another --out"
         )
 
 
