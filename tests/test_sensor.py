@@ -266,6 +266,21 @@ def test_yaml_preset_holds_the_defaults() -> None:
         from_mapping(SensorConfig, {"noise_params": {"sigma_bse_m": 0.001}})
 
 
+def _cast_in_scene(model, data, sensor: DepthSensor, pose: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Bare ``mj_multiRay`` of the sensor's pixel rays on the scene's own model: the geom id
+    and the range (0 = none or beyond the 3 m max range) of every pixel, as images."""
+    rays = sensor.intrinsics.pixel_rays().reshape(-1, 3) @ pose[:3, :3].T
+    n = rays.shape[0]
+    gid, dist = np.zeros(n, dtype=np.int32), np.zeros(n)
+    mujoco.mj_multiRay(
+        model, data, pose[:3, 3].copy(), rays.ravel(), None, 1, -1, gid, dist, None, n, 10.0
+    )
+    shape = (sensor.intrinsics.height, sensor.intrinsics.width)
+    ref = np.where((dist > 0) & (dist <= 3.0), dist, 0.0).reshape(shape)
+    return gid.reshape(shape), ref
+
+
 def test_private_ray_model_matches_casting_in_the_scene_model() -> None:
     """The sensor's own ray model (moved meshes, frustum culling, mesh silhouettes) gives what
     ``mj_multiRay`` on the scene's model gives, pixel for pixel."""
@@ -279,16 +294,10 @@ def test_private_ray_model_matches_casting_in_the_scene_model() -> None:
     pose = look_at([0.35, -0.3, 0.6], [0, 0, 0.02])
     sensor = DepthSensor(model, SensorConfig(coarse_stride=1, max_range=3.0), camera=None)
     mine = sensor.render_ideal(data, pose)
-    rays = sensor.intrinsics.pixel_rays().reshape(-1, 3) @ pose[:3, :3].T
-    n = rays.shape[0]
-    gid, dist = np.zeros(n, dtype=np.int32), np.zeros(n)
-    mujoco.mj_multiRay(
-        model, data, pose[:3, 3].copy(), rays.ravel(), None, 1, -1, gid, dist, None, n, 10.0
-    )
-    ref = np.where((dist > 0) & (dist <= 3.0), dist, 0.0).reshape(240, 320)
+    gid, ref = _cast_in_scene(model, data, sensor, pose)
     meshes = np.flatnonzero(model.geom_type == mujoco.mjtGeom.mjGEOM_MESH)
     assert np.isin(mine.geom_id, meshes).sum() > 2000  # the meshes are in view
-    np.testing.assert_array_equal(mine.geom_id, np.where(ref > 0, gid.reshape(240, 320), -1))
+    np.testing.assert_array_equal(mine.geom_id, np.where(ref > 0, gid, -1))
     np.testing.assert_allclose(mine.depth, ref, atol=2e-6)
 
 
@@ -466,13 +475,7 @@ def test_geoms_hidden_behind_a_box_leave_the_rays_group_and_change_nothing() -> 
     boxes = np.flatnonzero(model.geom_type == mujoco.mjtGeom.mjGEOM_BOX)  # top, 4 legs, outside
     group = sensor.rays._ray_model.geom_group[sensor.rays._ray_index[boxes]]
     np.testing.assert_array_equal(group, [0, 1, 1, 1, 1, 0])
-    rays = sensor.intrinsics.pixel_rays().reshape(-1, 3) @ pose[:3, :3].T
-    n = rays.shape[0]
-    gid, dist = np.zeros(n, dtype=np.int32), np.zeros(n)
-    mujoco.mj_multiRay(
-        model, data, pose[:3, 3].copy(), rays.ravel(), None, 1, -1, gid, dist, None, n, 10.0
-    )
-    ref = np.where((dist > 0) & (dist <= 3.0), dist, 0.0).reshape(240, 320)
+    gid, ref = _cast_in_scene(model, data, sensor, pose)
     assert (gid == boxes[-1]).sum() > 100  # the leg beside the top is in the image
-    np.testing.assert_array_equal(mine.geom_id, np.where(ref > 0, gid.reshape(240, 320), -1))
+    np.testing.assert_array_equal(mine.geom_id, np.where(ref > 0, gid, -1))
     np.testing.assert_allclose(mine.depth, ref, atol=2e-6)
