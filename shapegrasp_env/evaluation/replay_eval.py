@@ -17,13 +17,15 @@ import numpy as np
 from shapegrasp_env.envs.replay import ReplayEnv
 
 
-def replay_success(policy: Any, env: ReplayEnv) -> dict[str, Any]:
+def replay_success(policy: Any, env: ReplayEnv, per_episode: bool = False) -> dict[str, Any]:
     """Success rate and what the policy did on every episode of ``env`` (deterministic).
 
     ``policy`` has the SB3 ``predict(obs, action_masks=..., deterministic=True)`` signature (a
-    MaskablePPO model or any of ``policies``).
+    MaskablePPO model or any of ``policies``). ``per_episode``: also ``"per_episode"``, 1/0 per
+    episode in ``env.episodes`` order (for paired tests and clustered intervals).
     """
     successes = grasps = 0
+    won: list[int] = []
     strategies: Counter[str] = Counter()
     wins: Counter[str] = Counter()
     moves = 0
@@ -39,15 +41,20 @@ def replay_success(policy: Any, env: ReplayEnv) -> dict[str, Any]:
                     strategies[outcome["strategy"]] += 1
                     wins[outcome["strategy"]] += int(outcome["success"])
                 successes += int(reward > 0)
+                won.append(int(reward > 0))
                 break
             if truncated:
+                won.append(0)
                 break
             moves += 1
     n = len(env.episodes)
-    return {"episodes": n, "successes": successes, "success_rate": successes / n,
-            "grasps": grasps, "next_viewpoint_steps": moves,
-            "per_strategy": {s: {"grasps": strategies[s], "successes": wins[s]}
-                             for s in sorted(strategies)}}
+    result = {"episodes": n, "successes": successes, "success_rate": successes / n,
+              "grasps": grasps, "next_viewpoint_steps": moves,
+              "per_strategy": {s: {"grasps": strategies[s], "successes": wins[s]}
+                               for s in sorted(strategies)}}
+    if per_episode:
+        result["per_episode"] = won
+    return result
 
 
 def oracle_success(env: ReplayEnv) -> float:
