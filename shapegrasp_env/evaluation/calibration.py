@@ -67,7 +67,8 @@ def candidate_curve(data: Mapping[str, np.ndarray], grid: Sequence[float] = DEFA
     for s in DESCRIPTOR_STRATEGIES:
         pick = first[strategy[first] == s]
         best[s] = _precision_recall(score[pick], held[pick], grid)
-    return {"rows": rows, "best": best, "n_rows": int(descriptor.sum()), "n_tables": int(first.size)}
+    return {"rows": rows, "best": best, "n_rows": int(descriptor.sum()),
+            "n_tables": int(first.size)}
 
 
 def policy_curve(data: Mapping[str, np.ndarray], grid: Sequence[float] = DEFAULT_GRID,
