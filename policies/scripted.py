@@ -3,8 +3,8 @@
 ``descriptor`` is the policy of the paper's experiments: "During that time it chose the most
 promising pre-grasp strategy. If no pre-grasp confidence exceeded a pre-defined threshold, no
 grasp was executed and the next view point was considered" (Sec. V). The paper does not give
-the threshold; ``DEFAULT_THRESHOLD`` is our choice (see docs/evaluation.md) and every scripted
-policy takes ``threshold=...``.
+the threshold; ``DEFAULT_THRESHOLD`` is calibrated on generated objects (see docs/evaluation.md)
+and every scripted policy takes ``threshold=...``.
 """
 
 from __future__ import annotations
@@ -13,10 +13,14 @@ import numpy as np
 
 from policies.base import DESCRIPTOR_STRATEGIES, Policy, SlotLayout
 
-# Pre-grasp scores are in [0, 1] (fit quality x accessibility x environment match). 0.5 keeps
-# good fits of every descriptor (typical scores of matching shapes: 0.7-0.96) and drops the weak
-# secondary fits (0.2-0.45) seen on mismatching shapes; not from the paper, which omits it.
-DEFAULT_THRESHOLD = 0.5
+# Pre-grasp scores are in [0, 1] (fit quality x accessibility x environment match). Calibrated
+# with scripts/calibrate_threshold.py on 600 collected episodes of 189 generated objects
+# (procedural_seed 1; docs/evaluation_results/calibration/): the replayed descriptor policy's
+# episode success falls monotonically with the threshold (59.0 % at 0 and 0.05, 52.2 % at the
+# earlier guess 0.5), because the best candidate of a view holds about as often at score 0.2 as
+# at 0.7 and moving on costs more than it gains. 0.05 (tied with 0) still skips the degenerate
+# fits that score ~0. Not from the paper, which omits the value.
+DEFAULT_THRESHOLD = 0.05
 
 
 class ThresholdPolicy(Policy):

@@ -94,8 +94,10 @@ def test_single_strategy_and_centroid_policies_stay_in_their_slots() -> None:
     assert int(strategy_policy(LAYOUT, "sphere").predict(obs)[0]) == 0
     assert int(strategy_policy(LAYOUT, "cylinder").predict(obs)[0]) == 5
     assert int(strategy_policy(LAYOUT, "box").predict(obs)[0]) == LAYOUT.next_viewpoint
-    assert int(strategy_policy(LAYOUT, "disk").predict(obs)[0]) == LAYOUT.next_viewpoint
+    assert int(strategy_policy(LAYOUT, "disk", threshold=0.5).predict(obs)[0]) == (
+        LAYOUT.next_viewpoint)
     assert int(strategy_policy(LAYOUT, "disk", threshold=0.2).predict(obs)[0]) == 9
+    assert int(strategy_policy(LAYOUT, "disk").predict(obs)[0]) == 9  # 0.3 passes 0.05
     assert int(strategy_policy(LAYOUT, "centroid").predict(obs)[0]) == 12
 
 

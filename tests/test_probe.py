@@ -81,9 +81,9 @@ def test_probing_leaves_the_state_and_the_rest_of_the_episode_unchanged(envs) ->
 def test_policy_choice_on_probed_tables_is_what_the_evaluation_loop_executes() -> None:
     env_a = gym.make(ENV_ID, n_viewpoints=3, **QUICK)
     env_b = gym.make(ENV_ID, n_viewpoints=3, **QUICK)
-    policy = make_policy("descriptor", env_a)
+    policy = make_policy("descriptor", env_a, threshold=0.5)
     try:
-        # seed 12: the descriptor moves on twice and grasps at the third viewpoint
+        # seed 12: at threshold 0.5 the descriptor moves on twice and grasps at the third viewpoint
         for seed in (11, 12):
             episode = probe_episode(env_a, seed)
             assert len(episode.tables) == 3 and episode.truncated_after_last

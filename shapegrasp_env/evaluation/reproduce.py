@@ -20,7 +20,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from policies.scripted import DEFAULT_THRESHOLD
 from shapegrasp_env.evaluation import figures
 from shapegrasp_env.evaluation.episodes import EpisodeSpec
 from shapegrasp_env.evaluation.report import ci, pct, write_run_outputs
@@ -56,6 +55,11 @@ VIEWPOINTS = 5  # paper, B: "observed from five different viewpoints" (Fig. 7)
 CLUTTER_OBJECTS = 5  # paper, C: "an example with five objects"
 STRATEGIES_A = ("centroid", "sphere", "cylinder", "box", "disk")  # Fig. 6 rows
 STRATEGIES_B = ("sphere", "cylinder", "box", "disk")  # Fig. 8 rows
+# "Predicted" in A and B: the strategy's best pre-grasp scores at least this. Kept at 0.5, not
+# the descriptor policy's calibrated threshold (policies.scripted.DEFAULT_THRESHOLD, 0.05 at
+# which nearly every fit is "predicted"), so that the paper's "success when predicted" still
+# separates confident fits from weak ones; docs/evaluation.md shows it over every threshold.
+PREDICTION_THRESHOLD = 0.5
 
 PAPER = {
     "A": "Fig. 6 (bars only, no numbers in the text): whenever a descriptor predicted a grasp, "
@@ -82,7 +86,7 @@ class ReproduceOptions:
     seed: int = 0
     fast: bool = False
     hold_s: float | None = None
-    threshold: float = DEFAULT_THRESHOLD
+    threshold: float = PREDICTION_THRESHOLD
     clutter_episodes: int = 10
     progress: bool = True
     backend: str = "process"

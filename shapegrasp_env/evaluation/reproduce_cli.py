@@ -8,9 +8,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from policies.scripted import DEFAULT_THRESHOLD
 from shapegrasp_env.evaluation.backends import BACKENDS, WorkerLost
 from shapegrasp_env.evaluation.evaluate import POSITIVE_INT, SEED, number_arg
+from shapegrasp_env.evaluation.reproduce import PREDICTION_THRESHOLD
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -33,9 +33,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fast", action="store_true", help="fast observation (0.6 s at 5 Hz)")
     p.add_argument("--hold-s", type=number_arg(float, 0.0),
                    help="hold time, s (default: the paper's 10 s)")
-    p.add_argument("--threshold", type=number_arg(float, 0.0, 1.0), default=DEFAULT_THRESHOLD,
+    p.add_argument("--threshold", type=number_arg(float, 0.0, 1.0), default=PREDICTION_THRESHOLD,
                    help="score a pre-grasp needs to be predicted (default "
-                   f"{DEFAULT_THRESHOLD}; the paper gives none)")
+                   f"{PREDICTION_THRESHOLD}; the paper gives none)")
     p.add_argument("--clutter-episodes", type=POSITIVE_INT, default=10,
                    help="seeded clutter scenes in C (default 10)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
