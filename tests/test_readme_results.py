@@ -78,3 +78,10 @@ def test_write_then_check_round_trips_and_check_sees_a_changed_record(root: Path
     readme.write_text("no markers\n")
     assert rr.main(["--root", str(root), "--write", str(readme)]) == 2
 
+
+
+def test_the_readme_block_matches_the_committed_records():
+    readme = ROOT / "README.md"
+    assert rr.main(["--check", str(readme)]) == 0, (
+        "README's results block differs from docs/evaluation_results: "
+        "python scripts/results_tables.py --write README.md")

@@ -170,7 +170,8 @@ def experiments(root: Path) -> list[str]:
         "**B without the environment-constraint refinement** (the same set-ups):", "", *b_off,
         "", "Paired, with vs without the refinement:", "",
         *ablation_lines(base / "B_table", base / "B_table_no_refine", STRATEGIES_B), "",
-        "**C, clutter** (seeded scenes of 5 objects, the descriptor decides after every grasp):",
+        f"**C, clutter** (seeded scenes of 5 objects, the descriptor decides after every grasp, "
+        f"threshold {_run_settings(base / 'C_clutter' / 'descriptor')['threshold']}):",
         "", *clutter_lines(base / "C_clutter"),
     ]
 
