@@ -1,5 +1,6 @@
 #!/usr/bin/env python
-"""Benchmarks: ``python scripts/benchmark.py {sensor,perception,trial,env,bigmesh} [--json]``."""
+"""Benchmarks: ``python scripts/benchmark.py {sensor,perception,trial,env,bigmesh,replay}
+[--json]``."""
 
 import sys
 

@@ -8,18 +8,19 @@ import json
 import sys
 from collections.abc import Sequence
 
-BENCHMARKS = ("sensor", "perception", "trial", "env", "bigmesh")
+BENCHMARKS = ("sensor", "perception", "trial", "env", "bigmesh", "replay")
 
 
 def bench_main(argv: Sequence[str] | None = None) -> int:
-    """``shapegrasp-bench {sensor,perception,trial,env,bigmesh} [--json]``.
+    """``shapegrasp-bench {sensor,perception,trial,env,bigmesh,replay} [--json]``.
 
     Each benchmark lives in ``shapegrasp_env.benchmarks.<name>`` with ``add_arguments(parser)``
     and ``run(args) -> dict``. Keys of the JSON line (stable): sensor ``ms_per_frame``,
     ``width``, ``height``; perception ``hz``, ``ms_per_frame``, ``stages``, ``width``,
     ``height``; trial ``wall_s``, ``sim_s``, ``realtime_factor``; env ``episodes_per_s``,
-    ``workers``. What each measures: the README's "Speed" table, docs/sensor.md,
-    docs/perception.md ("Speed") and docs/robot.md ("Measured numbers").
+    ``workers``; replay ``steps_per_s``, ``vec_steps_per_s``. What each measures: the README's
+    "Speed" table, docs/sensor.md, docs/learning.md, docs/perception.md ("Speed") and
+    docs/robot.md ("Measured numbers").
     """
     parser = argparse.ArgumentParser(prog="shapegrasp-bench", description=bench_main.__doc__)
     sub = parser.add_subparsers(dest="benchmark", required=True)

@@ -1,5 +1,5 @@
-"""``scripts/benchmark.py sensor / perception / bigmesh``: the contract's keys (design.md) and
-the floors measured in the same run (the trial's: tests/test_trial_benchmark.py)."""
+"""``scripts/benchmark.py sensor / perception / bigmesh / replay``: the contract's keys
+(design.md) and the floors measured in the same run (the trial's: tests/test_trial_benchmark.py)."""
 
 from __future__ import annotations
 
@@ -41,3 +41,13 @@ def test_bigmesh_benchmark_reports_setup_time_and_memory(capsys) -> None:
     assert 0.0 <= result["sensor_retained_rss_mb"] < 200.0
     assert result["sensor_extra_rss_mb"] < 200.0
     assert result["mesh_pixels"] > 100  # the mesh is in view and seen
+
+
+def test_replay_benchmark_reports_single_and_vectorized_rates(tmp_path, capsys) -> None:
+    from synthetic_collection import write_collection
+
+    folder = write_collection(tmp_path / "c", n_episodes=12)
+    assert bench_main(["replay", "--data", str(folder), "--steps", "640", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert result["steps_per_s"] > 0 and result["vec_steps_per_s"] > 0
+    assert result["n_envs"] == 32 and result["episodes_in_data"] == 12

@@ -1,8 +1,6 @@
-"""The replay env: recorded outcomes and paths, the real env's spaces, determinism, speed."""
+"""The replay env: recorded outcomes and paths, the real env's spaces, determinism."""
 
 from __future__ import annotations
-
-import time
 
 import gymnasium as gym
 import numpy as np
@@ -90,18 +88,26 @@ def test_validation_split_holds_out_whole_objects(data) -> None:
     assert np.array_equal(split_by_object(data, 0.25, seed=0)[1], val)
 
 
-def test_replay_runs_thousands_of_steps_per_second(data) -> None:
+def test_random_valid_steps_pay_only_recorded_outcomes(data) -> None:
+    # (the speed is scripts/benchmark.py replay's: no timing here)
     env = ReplayEnv(data)
-    env.reset(seed=0)
+    _, info = env.reset(seed=0)
     rng = np.random.default_rng(0)
-    n, t0 = 5000, time.perf_counter()
-    for _ in range(n):
-        _, _, terminated, truncated, _ = env.step(int(rng.choice(np.flatnonzero(
-            env.action_masks()))))
+    recorded = {(int(t), int(s)): bool(ok) for t, s, ok in
+                zip(data["table"], data["slot"], data["success"], strict=True)}
+    episodes = 0
+    for _ in range(3000):
+        table = info["table"]
+        action = int(rng.choice(np.flatnonzero(env.action_masks())))
+        _, reward, terminated, truncated, info = env.step(action)
+        if action < env.next_viewpoint_action:
+            assert terminated and reward == float(recorded[(table, action)])
+        else:
+            assert reward == 0.0 and not terminated
         if terminated or truncated:
-            env.reset()
-    rate = n / (time.perf_counter() - t0)
-    assert rate > 2000, f"{rate:.0f} steps/s"
+            episodes += 1
+            _, info = env.reset()
+    assert episodes > 500
 
 
 def test_a_collection_of_other_features_is_refused(data) -> None:
