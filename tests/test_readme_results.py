@@ -56,6 +56,14 @@ def test_policy_rows_count_the_records_and_pair_them_by_seed(root: Path):
     assert any("descriptor (the paper's policy), threshold 0.45" in line for line in lines)
 
 
+
+def test_runs_on_other_seeds_are_refused(root: Path):
+    folder = root / "current" / "named_centroid"
+    _write_run(folder, [False, False, False])  # seeds 100-102 only: not the others' 100-103
+    with pytest.raises(ValueError, match="same seeds"):
+        rr.policy_table(root)
+
+
 def test_experiment_rows_give_success_when_predicted(root: Path):
     lines, grasped, n_objects = rr.experiment_table(root / "reproduce_current" / "A_tripod",
                                                     STRATEGIES_A)

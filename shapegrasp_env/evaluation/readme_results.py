@@ -40,15 +40,15 @@ class ObjectSet:
 
     key: str
     label: str
-    command: str
+    objects: str  # the evaluate.py options that choose the objects
 
 
 OBJECT_SETS: tuple[ObjectSet, ...] = (
-    ObjectSet("named", "named (38)", "--episodes 200 --seed 1000"),
+    ObjectSet("named", "named (38)", ""),
     ObjectSet("generated", "generated test split (200 objects, `procedural_seed` 99)",
-              "--procedural 200 --procedural-seed 99 --episodes 200 --seed 5000"),
+              "--procedural 200 --procedural-seed 99 "),
     ObjectSet("external", "`external_dev` (43 meshes)",
-              "--objects-dir ../shared/objects/external_dev --episodes 200 --seed 0"),
+              "--objects-dir ../shared/objects/external_dev "),
 )
 POLICIES: tuple[tuple[str, str], ...] = (
     ("learned", "learned (shipped selector)"),
@@ -75,6 +75,9 @@ def policy_table(root: Path) -> list[str]:
     for object_set in OBJECT_SETS:
         runs = {p: root / "current" / f"{object_set.key}_{p}" for p, _ in POLICIES}
         records = {p: _records(f) for p, f in runs.items()}
+        seeds = {p: sorted(r["seed"] for r in recs) for p, recs in records.items()}
+        if any(s != seeds["descriptor"] for s in seeds.values()):
+            raise ValueError(f"the {object_set.key} runs were not made on the same seeds")
         base = records["descriptor"]
         threshold = _run_settings(runs["descriptor"])["threshold"]
         for policy, label in POLICIES:
@@ -91,8 +94,10 @@ def policy_table(root: Path) -> list[str]:
             lines.append(f"| {object_set.label} | {label} | {wins}/{n} | {pct(rate(wins, n))} | "
                          f"{ci(wilson(wins, n))} | "
                          f"{ci(bootstrap_over_clusters(object_clusters(recs)))} | {versus} |")
+        first = seeds["descriptor"]
         notes.append(f"`{object_set.key}`: `scripts/evaluate.py --scenario table --policy P "
-                     f"{object_set.command} --workers 2`")
+                     f"{object_set.objects}--episodes {len(first)} --seed {first[0]} "
+                     f"--workers 2` (seeds {first[0]}-{first[-1]})")
     return lines + ["", "Runs (seeds, objects): " + "; ".join(notes) + "."]
 
 
