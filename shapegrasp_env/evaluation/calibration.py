@@ -190,9 +190,9 @@ def main(argv: list[str] | None = None) -> int:
     print("   t   episode success   grasps   best-candidate precision / recall")
     best = result["candidates"]["best"]["pooled"]
     for c, b in zip(result["policy"], best, strict=True):
-        prec = "-" if b["precision"] is None else f"{b['precision']:.3f}"
+        prec, rec = ("-" if v is None else f"{v:.3f}" for v in (b["precision"], b["recall"]))
         print(f"{c['threshold']:4.2f}   {c['successes']:4d} ({c['success_rate']:6.1%})"
-              f"   {c['grasps']:6d}   {prec} / {b['recall']:.3f}")
+              f"   {c['grasps']:6d}   {prec} / {rec}")
     print(f"chosen threshold: {result['chosen']:.2f} (highest replayed success; ties: nearest "
           f"{result['prior']})")
     print(f"wrote {out / 'calibration.json'} and {out / 'calibration.png'}")
