@@ -17,14 +17,14 @@ from typing import Any
 
 from shapegrasp_env.envs.candidates import STRATEGIES
 from shapegrasp_env.evaluation.records import load_run_records
+from shapegrasp_env.sim.generator import class_from_name
 
 NO_GRASP = "no grasp"
 
 
 def shape_class(name: str) -> str:
     """The class of a generated object's name ("round", "thin", ...); "other" otherwise."""
-    parts = name.split("_")
-    return parts[2] if len(parts) > 3 and parts[0].startswith("gen") else "other"
+    return class_from_name(name) or "other"
 
 
 def behaviour(records: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]]:

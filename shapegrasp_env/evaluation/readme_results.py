@@ -25,6 +25,12 @@ from typing import Any
 from shapegrasp_env.evaluation.compare import paired
 from shapegrasp_env.evaluation.records import load_run_records
 from shapegrasp_env.evaluation.report import ci, pct
+from shapegrasp_env.evaluation.reproduce import (
+    STRATEGIES_A,
+    STRATEGIES_B,
+    object_cells,
+    paired_ablation,
+)
 from shapegrasp_env.evaluation.stats import bootstrap_over_clusters, rate, wilson
 from shapegrasp_env.evaluation.summary import object_clusters
 
@@ -114,20 +120,15 @@ def experiment_table(folder: Path, strategies: Sequence[str]) -> tuple[list[str]
     grasped: set[str] = set()
     objects: set[str] = set()
     for s, recs in runs.items():
-        n = len(recs)
-        predicted = [r for r in recs if r["predicted"]]
-        wins = sum(bool(r["success"]) for r in recs)
-        per_object: dict[str, list[int]] = {}
-        for r in recs:
-            cell = per_object.setdefault(r["objects"][0], [0, 0])
-            cell[0] += int(bool(r["success"]))
-            cell[1] += int(bool(r["predicted"]))
-            objects.add(r["objects"][0])
-            if r["success"]:
-                grasped.add(r["objects"][0])
-        lines.append(f"| {s} | {n} | {len(predicted)} | {wins} | "
-                     f"{pct(rate(wins, len(predicted)))} | {ci(wilson(wins, len(predicted)))} | "
-                     f"{ci(bootstrap_over_clusters([tuple(c) for c in per_object.values()]))} |")
+        cells = object_cells(recs)
+        n, predicted, wins = (sum(c[k] for c in cells.values())
+                              for k in ("trials", "predicted", "successes"))
+        objects.update(cells)
+        grasped.update(o for o, c in cells.items() if c["successes"])
+        by_predicted = [(c["successes"], c["predicted"]) for c in cells.values()]
+        lines.append(f"| {s} | {n} | {predicted} | {wins} | "
+                     f"{pct(rate(wins, predicted))} | {ci(wilson(wins, predicted))} | "
+                     f"{ci(bootstrap_over_clusters(by_predicted))} |")
     return lines, grasped, len(objects)
 
 
@@ -136,12 +137,12 @@ def ablation_lines(with_folder: Path, without_folder: Path, strategies: Sequence
     """B with vs without the refinement, paired by set-up (exact McNemar)."""
     lines = ["| strategy | succeeded with / without | only with | only without | exact McNemar p |",
              "|---|---|---|---|---|"]
-    for s in strategies:
-        a = [dict(r, seed=r["index"]) for r in _records(with_folder / s)]
-        b = [dict(r, seed=r["index"]) for r in _records(without_folder / s)]
-        c = paired(a, b)
-        lines.append(f"| {s} | {sum(r['success'] for r in a)} / {sum(r['success'] for r in b)} | "
-                     f"{c['only_a']} | {c['only_b']} | {c['mcnemar_p']:.2g} |")
+    outcomes = [{s: {str(r["index"]): bool(r["success"]) for r in _records(folder / s)}
+                 for s in strategies} for folder in (with_folder, without_folder)]
+    for s, c in paired_ablation(*outcomes).items():
+        if s in strategies:
+            lines.append(f"| {s} | {c['both'] + c['only_a']} / {c['both'] + c['only_b']} | "
+                         f"{c['only_a']} | {c['only_b']} | {c['mcnemar_p']:.2g} |")
     return lines
 
 
@@ -159,8 +160,6 @@ def clutter_lines(folder: Path) -> list[str]:
 
 
 def experiments(root: Path) -> list[str]:
-    from shapegrasp_env.evaluation.reproduce import STRATEGIES_A, STRATEGIES_B
-
     base = root / "reproduce_current"
     settings = _run_settings(base / "A_tripod" / "sphere")
     a, a_grasped, a_objects = experiment_table(base / "A_tripod", STRATEGIES_A)

@@ -213,6 +213,20 @@ def experiment_c(opts: ReproduceOptions) -> dict[str, Any]:
     return summary
 
 
+def object_cells(records: Sequence[dict[str, Any]]) -> dict[str, dict[str, int]]:
+    """Per object of a single-object run: its trials, predicted and successes (errors left
+    out); the clusters of the experiments' intervals over objects."""
+    cells: dict[str, dict[str, int]] = {}
+    for r in records:
+        if "error" in r:
+            continue
+        cell = cells.setdefault(r["objects"][0], {"trials": 0, "predicted": 0, "successes": 0})
+        cell["trials"] += 1
+        cell["predicted"] += int(r["predicted"])
+        cell["successes"] += int(r["success"])
+    return cells
+
+
 def _strategy_report(folder: Path, exp: str, title: str, objects: Sequence[str],
                      runs: dict[str, tuple[dict[str, Any], list[dict[str, Any]]]],
                      opts: ReproduceOptions, protocol: str) -> dict[str, Any]:
@@ -223,17 +237,13 @@ def _strategy_report(folder: Path, exp: str, title: str, objects: Sequence[str],
     reasons: dict[str, Counter[str]] = defaultdict(Counter)
     outcomes: dict[str, dict[str, bool]] = {}
     for strategy, (results, records) in runs.items():
-        cells: dict[str, dict[str, int]] = {}
+        cells = object_cells(records)
         outcomes[strategy] = {str(r["index"]): bool(r["success"]) for r in records
                               if "error" not in r}
         for r in records:
             if "error" in r:
                 continue
             obj = r["objects"][0]
-            cell = cells.setdefault(obj, {"trials": 0, "predicted": 0, "successes": 0})
-            cell["trials"] += 1
-            cell["predicted"] += int(r["predicted"])
-            cell["successes"] += int(r["success"])
             if r["success"]:
                 grasped_by[obj].add(strategy)
             for d in r["decisions"]:

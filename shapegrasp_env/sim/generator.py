@@ -487,6 +487,15 @@ def generated_class(obj: ObjectSpec) -> str:
     return cls
 
 
+def class_from_name(name: str) -> str | None:
+    """The class of a generated object from its name alone (records keep names, not specs);
+    None for a name that is not ``gen<seed>_<index>_<class>_...``."""
+    parts = name.split("_")
+    if len(parts) > 3 and parts[0].startswith("gen") and parts[2] in CLASSES:
+        return parts[2]
+    return None
+
+
 def generate_object(seed: int, index: int, kind: str | None = None) -> ObjectSpec:
     """Object ``index`` of generator seed ``seed``; ``kind`` (a class) follows ``SCHEDULE``."""
     cls = kind or SCHEDULE[index % len(SCHEDULE)]
