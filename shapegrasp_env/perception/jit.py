@@ -28,8 +28,16 @@ ENABLED = AVAILABLE and os.environ.get("SHAPEGRASP_JIT", "1") != "0"
 
 def compile_if_available(fn):
     """``numba.njit(cache=True)`` when numba is installed, else the plain function (never
-    called then: the callers take the numpy path)."""
-    return numba.njit(cache=True, nogil=True)(fn) if AVAILABLE else fn
+    called then: the callers take the numpy path).
+
+    ``error_model="numpy"``: a float division by zero gives inf/NaN, as in numpy, instead of
+    raising ZeroDivisionError. The per-division check of the default model is a branch that
+    keeps LLVM from vectorizing a loop (the sensor's noise kernel ran 6x slower with it);
+    the kernels never divide by zero on the paths they take, so the results are the same.
+    """
+    if not AVAILABLE:
+        return fn
+    return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
 
 
 @compile_if_available

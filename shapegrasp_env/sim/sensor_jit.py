@@ -3,9 +3,10 @@
 Each kernel computes what the numpy code it replaces computes, operation for operation in
 float32 and in the same order (no fast-math: nothing is fused or reassociated), so frames are
 bit-identical with and without numba (``tests/test_sensor.py`` checks it); one pass per pixel
-instead of a dozen image-sized numpy passes. Compiled on first use and cached on disk
-(``cache=True``). Without numba, or with ``SHAPEGRASP_JIT=0`` in the environment, the numpy
-code runs (the same switch as ``perception/jit.py``).
+instead of a dozen image-sized numpy passes, vectorized by LLVM where the loop allows
+(``compile_if_available``'s numpy error model: no division check per pixel). Compiled on first
+use and cached on disk (``cache=True``). Without numba, or with ``SHAPEGRASP_JIT=0`` in the
+environment, the numpy code runs (the same switch as ``perception/jit.py``).
 """
 
 from __future__ import annotations
