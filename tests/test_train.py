@@ -162,3 +162,26 @@ def test_bad_training_configs_are_rejected(tmp_path: Path) -> None:
         object_split(overlap)
     with pytest.raises(ConfigError, match="choose objects"):
         from_mapping(TrainConfig, {"train_objects": {"hold_s": 1.0}})
+
+
+def test_train_fraction_trains_on_nested_object_subsets_and_keeps_validation(
+        tmp_path: Path) -> None:
+    """Learning curves: a smaller share's training objects are inside every larger share's,
+    about that share of them, and the validation episodes do not move."""
+    from synthetic_collection import write_collection
+
+    from shapegrasp_env.evaluation.training import replay_split
+
+    data = write_collection(tmp_path / "collection", n_episodes=60, n_objects=20)
+    splits = {f: replay_split(from_mapping(TrainConfig, {"data": str(data), "val_fraction": 0.2,
+                                                        "train_fraction": f}))
+              for f in (0.25, 0.5, 1.0)}
+    objects = {f: set(split[0]["train"]["objects"]) for f, split in splits.items()}
+    assert [len(objects[f]) for f in (0.25, 0.5, 1.0)] == [4, 8, 16]
+    assert objects[0.25] < objects[0.5] < objects[1.0]
+    for f in (0.25, 0.5):
+        assert np.array_equal(splits[f][3], splits[1.0][3])  # validation episodes
+        assert splits[f][0]["eval"] == splits[1.0][0]["eval"]
+    for bad in (0.0, 1.5):
+        with pytest.raises(ConfigError, match="train_fraction"):
+            from_mapping(TrainConfig, {"train_fraction": bad})

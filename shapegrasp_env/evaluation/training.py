@@ -110,10 +110,15 @@ class TrainConfig:
     data: str | None = None
     val_fraction: float = 0.2
     split_seed: int = 0
+    # Share of the training objects (after the validation hold-out) that train, drawn with
+    # split_seed: < 1 for learning curves (scripts/learning_curve.py); validation unchanged.
+    train_fraction: float = 1.0
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.val_fraction < 1.0:
             raise ConfigError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
+        if not 0.0 < self.train_fraction <= 1.0:
+            raise ConfigError(f"train_fraction must be in (0, 1], got {self.train_fraction}")
         for name in ("timesteps", "n_envs", "eval_freq", "eval_episodes", "checkpoint_freq"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -198,9 +203,11 @@ def replay_split(config: TrainConfig) -> tuple[dict[str, Any], dict[str, np.ndar
 
     data = load_collection(config.data)
     train_eps, val_eps = split_by_object(data, config.val_fraction, config.split_seed)
+    objects = data["episode_object"]
+    if config.train_fraction < 1.0:
+        train_eps = _object_subset(train_eps, objects, config.train_fraction, config.split_seed)
     if len(train_eps) == 0:
         raise ConfigError(f"data: {config.data} has no usable episode to train on")
-    objects = data["episode_object"]
     split = {"train": {"source": f"collection:{config.data}",
                        "objects": sorted(set(objects[train_eps].tolist())),
                        "episodes": len(train_eps)},
@@ -209,6 +216,15 @@ def replay_split(config: TrainConfig) -> tuple[dict[str, Any], dict[str, np.ndar
                       "objects": sorted(set(objects[val_eps].tolist())),
                       "episodes": len(val_eps)}}
     return split, data, train_eps, val_eps
+
+
+def _object_subset(episodes: np.ndarray, objects: np.ndarray, fraction: float, seed: int
+                   ) -> np.ndarray:
+    """The episodes of ``fraction`` of their objects (at least one), drawn with ``seed``; the
+    first objects of one seeded order, so a smaller fraction's objects are in every larger's."""
+    names = np.random.default_rng([seed, 1]).permutation(np.unique(objects[episodes]))
+    chosen = set(names[: max(1, int(round(fraction * len(names))))].tolist())
+    return episodes[np.array([o in chosen for o in objects[episodes]], dtype=bool)]
 
 
 def make_env(scenario: str, kwargs: dict[str, Any]) -> gym.Env:
