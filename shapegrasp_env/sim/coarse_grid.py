@@ -160,7 +160,7 @@ class CoarseGrid:
         if sensor_jit.ENABLED:
             sensor_jit.interpolate_planes(
                 inv, self._bi, self._bj, self._wv0, self._wv1, self._wu0, self._wu1, plane,
-                self._c00, self._rinv, far, depth, cos,
+                self._c00, self._rinv, far, depth, cos, self._rows[0],
             )  # fmt: skip
         else:
             self._interpolate(inv, plane, full, tmp, depth, cos)

@@ -273,25 +273,31 @@ class DepthNoise:
             zf[band], cf[band] = z_new, c_new
 
         # Axial noise and quantization, dense over the image (cheaper than gathering the valid).
-        valid = np.greater(zf, 0, out=work.get("valid", n, bool))
         theta = np.arccos(np.minimum(cf, np.float32(1.0), out=cf), out=cf)
-        if sensor_jit.ENABLED:
-            zq, keep, at_risk = np.empty(n, np.float32), work.get("keep", n, bool), valid
+        if sensor_jit.ENABLED:  # readings not kept are 0 already
+            zq, at_risk = np.empty(n, np.float32), work.get("risk", n, bool)
             sensor_jit.axial_quantize(
                 zf, theta, standard_normals(rng, n, work), self._consts,
-                np.float32(self._levels or 0.0), zq, keep, at_risk,
+                np.float32(self._levels or 0.0), zq, at_risk,
             )  # fmt: skip
+            zq[self._grazing_dropouts(theta, at_risk, rng)] = 0.0
         else:
+            valid = np.greater(zf, 0, out=work.get("valid", n, bool))
             zq, keep, at_risk = self._axial_quantize(zf, theta, valid, rng)
-        # Grazing dropouts: uniform draws only where the dropout probability is not zero.
-        risky = np.flatnonzero(at_risk)
-        if risky.size:
-            drop = rng.random(risky.size, dtype=np.float32) < grazing_dropout_probability(
-                p, theta[risky]
-            )
-            keep[risky[drop]] = False
-        np.copyto(zq, np.float32(0.0), where=np.logical_not(keep, out=keep))
+            keep[self._grazing_dropouts(theta, at_risk, rng)] = False
+            np.copyto(zq, np.float32(0.0), where=np.logical_not(keep, out=keep))
         return zq.reshape(height, width)
+
+    def _grazing_dropouts(
+        self, theta: np.ndarray, at_risk: np.ndarray, rng: np.random.Generator
+    ) -> np.ndarray:
+        """Flat indices of the pixels that drop out at grazing incidence: one uniform draw
+        per pixel ``at_risk`` (where the dropout probability is not zero)."""
+        risky = np.flatnonzero(at_risk)
+        if not risky.size:
+            return risky
+        prob = grazing_dropout_probability(self.params, theta[risky])
+        return risky[rng.random(risky.size, dtype=np.float32) < prob]
 
     def _axial_quantize(self, zf, theta, valid, rng):
         """numpy version of ``sensor_jit.axial_quantize``: readings, kept, at risk."""

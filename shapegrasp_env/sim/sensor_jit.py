@@ -19,20 +19,23 @@ __all__ = ["AVAILABLE", "ENABLED"]
 
 
 @compile_if_available
-def interpolate_planes(inv, bi, bj, wv0, wv1, wu0, wu1, plane, c00, rinv, far, depth, cos):
+def interpolate_planes(inv, bi, bj, wv0, wv1, wu0, wu1, plane, c00, rinv, far, depth, cos, rows):
     """``CoarseGrid``'s interpolation: per pixel, inverse depth bilinear in the grid (first
     along the rows, then down), z = 1 / that (0 where it is not > 0 or z > ``far``, float32),
     |cos incidence| = plane[cell] * (1 / z) * rinv. ``depth`` and ``cos`` (flat float32) are
-    written."""
+    written; ``rows`` (grid rows x width, float32) is scratch: each grid row's interpolation
+    along u is done once, not once per pixel row it serves."""
     height, width = bi.shape[0], bj.shape[0]
+    for i in range(inv.shape[0]):
+        for u in range(width):
+            j = bj[u]
+            rows[i, u] = inv[i, j] * wu0[u] + inv[i, j + 1] * wu1[u]
     for v in range(height):
         i = bi[v]
         a, b = wv0[v], wv1[v]
+        top, bottom = rows[i], rows[i + 1]
         for u in range(width):
-            j = bj[u]
-            top = inv[i, j] * wu0[u] + inv[i, j + 1] * wu1[u]
-            bottom = inv[i + 1, j] * wu0[u] + inv[i + 1, j + 1] * wu1[u]
-            full = top * a + bottom * b
+            full = top[u] * a + bottom[u] * b
             k = v * width + u
             z = np.float32(1.0) / full if full > 0 else np.float32(0.0)
             depth[k] = z if z <= far else np.float32(0.0)
@@ -87,13 +90,13 @@ def edge_band(z, threshold, band):
 
 
 @compile_if_available
-def axial_quantize(z, theta, normals, consts, levels, zq, keep, risky):
+def axial_quantize(z, theta, normals, consts, levels, zq, risky):
     """``DepthNoise.apply``'s dense stage: per pixel the axial sigma (``noise.axial_sigma``)
     times the normal draw added to z, floored at 1 mm, quantized to the disparity levels
-    (``levels`` > 0; 0: no quantization), and the masks ``keep`` (a reading within range) and
-    ``risky`` (kept and past the grazing start angle). ``consts`` (float32): sigma_base,
-    sigma_quad, z0, sigma_angle, min_range, max_range, grazing_start. Writes zq, keep, risky.
-    """
+    (``levels`` > 0; 0: no quantization), 0 where that reading is not kept (no hit, out of
+    range), and the mask ``risky`` (kept and past the grazing start angle). ``consts``
+    (float32): sigma_base, sigma_quad, z0, sigma_angle, min_range, max_range, grazing_start.
+    Writes zq and risky."""
     base, quad, z0, angle_c = consts[0], consts[1], consts[2], consts[3]
     near, far, grazing = consts[4], consts[5], consts[6]
     top = np.float32(np.pi / 2 - 1e-3)
@@ -124,7 +127,6 @@ def axial_quantize(z, theta, normals, consts, levels, zq, keep, risky):
             if steps < one:
                 steps = one
             zn = levels / steps
-        zq[k] = zn
         ok = zn >= near and valid and zn <= far
-        keep[k] = ok
+        zq[k] = zn if ok else np.float32(0.0)
         risky[k] = ok and th > grazing
