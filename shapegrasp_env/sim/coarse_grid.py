@@ -72,7 +72,6 @@ class CoarseGrid:
         self._hc, self._wc = hc, wc
         self._corner_pix = (rows[:, None] * W + cols[None, :]).ravel()  # row-major grid
         self._corner_rays = rays[self._corner_pix]
-        self._corner_rinv = self._rinv[self._corner_pix]
         self._bj = np.minimum(np.searchsorted(cols, np.arange(W), "right") - 1, wc - 2)
         self._bi = np.minimum(np.searchsorted(rows, np.arange(H), "right") - 1, hc - 2)
         self._wu1 = ((np.arange(W) - cols[self._bj]) / np.diff(cols)[self._bj]).astype(np.float32)
@@ -127,12 +126,7 @@ class CoarseGrid:
         hc, wc = self._hc, self._wc
         g = cg.reshape(hc, wc)
         key = (cn @ _NORMAL_KEY).reshape(hc, wc)  # equal normals <=> equal keys (generic key)
-        g00, k00 = g[:-1, :-1], key[:-1, :-1]
-        uniform = (g00 == g[:-1, 1:]) & (g00 == g[1:, :-1]) & (g00 == g[1:, 1:])
-        uniform &= np.abs(k00 - key[:-1, 1:]) < 1e-7
-        uniform &= np.abs(k00 - key[1:, :-1]) < 1e-7
-        uniform &= np.abs(k00 - key[1:, 1:]) < 1e-7
-        uniform &= np.where(g00 >= 0, caster.interpolable[np.maximum(g00, 0)], True)
+        uniform = self._uniform(g, key, caster.interpolable)
         # Blocks around the image of a box corner are cast too: a silhouette corner can poke
         # into a block between its four grid corners (smooth silhouettes only by < s^2/8r px).
         uv = view.box_corners
@@ -164,19 +158,42 @@ class CoarseGrid:
             )  # fmt: skip
         else:
             self._interpolate(inv, plane, full, tmp, depth, cos)
-        # What was cast: z (no hit: -1 -> 0) and cosines of the cast rays.
-        for pix, dist, normals, vec, rinv in (
-            (corners, cd, cn, vec_c, self._corner_rinv),
-            (need, nd, nn, vec_n, self._rinv[need]),
-        ):
-            z = np.maximum(dist.astype(f32), f32(0.0))
-            z[z > far] = 0.0
-            depth[pix] = z
-            cos[pix] = self._cos(normals, vec, rinv)
+        self._write_cast(corners, cd, cn, vec_c, depth, cos)
+        self._write_cast(need, nd, nn, vec_n, depth, cos)
         if not sensor_jit.ENABLED:  # (the kernel leaves no z beyond the max range)
             np.copyto(depth, f32(0.0), where=np.greater(depth, far, out=self._mask))
         gid_sets = ((corners, cg), (need, ng))
         return CastImage(depth, cos, corners.size + need.size, cg, self._c00, gid_sets)
+
+    @staticmethod
+    def _uniform(g: np.ndarray, key: np.ndarray, interpolable: np.ndarray) -> np.ndarray:
+        """Per grid cell: its four corners hit one geom that may be interpolated, with equal
+        normal keys (within 1e-7 of the first corner's), or all four hit nothing."""
+        if sensor_jit.ENABLED:
+            uniform = np.empty((g.shape[0] - 1, g.shape[1] - 1), dtype=bool)
+            sensor_jit.uniform_cells(g, key, interpolable, uniform)
+            return uniform
+        g00, k00 = g[:-1, :-1], key[:-1, :-1]
+        uniform = (g00 == g[:-1, 1:]) & (g00 == g[1:, :-1]) & (g00 == g[1:, 1:])
+        uniform &= np.abs(k00 - key[:-1, 1:]) < 1e-7
+        uniform &= np.abs(k00 - key[1:, :-1]) < 1e-7
+        uniform &= np.abs(k00 - key[1:, 1:]) < 1e-7
+        uniform &= np.where(g00 >= 0, interpolable[np.maximum(g00, 0)], True)
+        return uniform
+
+    def _write_cast(self, pix, dist, normals, vec, depth, cos) -> None:
+        """Write cast rays into the image: z (no hit: -1 -> 0; 0 beyond the max range) and
+        |cos incidence| of the rays ``vec`` at the surfaces' ``normals``."""
+        f32 = np.float32
+        far = f32(self.max_range)
+        if sensor_jit.ENABLED:
+            dots = np.einsum("ij,ij->i", normals, vec)  # numpy's summation order, as _cos
+            sensor_jit.write_cast(pix, dist, dots, self._rinv, far, depth, cos)
+            return
+        z = np.maximum(dist.astype(f32), f32(0.0))
+        z[z > far] = 0.0
+        depth[pix] = z
+        cos[pix] = self._cos(normals, vec, self._rinv[pix])
 
     def _interpolate(self, inv, plane, full, tmp, depth, cos) -> None:
         """numpy version of ``sensor_jit.interpolate_planes`` (same operations, same order)."""

@@ -130,3 +130,35 @@ def axial_quantize(z, theta, normals, consts, levels, zq, risky):
         ok = zn >= near and valid and zn <= far
         zq[k] = zn if ok else np.float32(0.0)
         risky[k] = ok and th > grazing
+
+
+@compile_if_available
+def uniform_cells(g, key, interpolable, uniform):
+    """``CoarseGrid._uniform``: cell (i, j) of the (hc, wc) corner grid of geom ids ``g``
+    and normal keys ``key`` is uniform iff its four corners hit one geom (or none) with keys
+    within 1e-7 of the first corner's, and that geom is ``interpolable`` (or none is hit).
+    ``uniform`` (hc - 1, wc - 1, bool) is written."""
+    hc, wc = g.shape
+    for i in range(hc - 1):
+        for j in range(wc - 1):
+            g00, k00 = g[i, j], key[i, j]
+            same = g00 == g[i, j + 1] and g00 == g[i + 1, j] and g00 == g[i + 1, j + 1]
+            flat = (abs(k00 - key[i, j + 1]) < 1e-7 and abs(k00 - key[i + 1, j]) < 1e-7
+                    and abs(k00 - key[i + 1, j + 1]) < 1e-7)
+            uniform[i, j] = same and flat and (interpolable[g00] if g00 >= 0 else True)
+
+
+@compile_if_available
+def write_cast(pix, dist, dots, rinv, far, depth, cos):
+    """``CoarseGrid._write_cast``: for each cast ray i at pixel ``pix[i]``, z = the float32
+    ray parameter ``dist[i]`` (as ``np.maximum(z, 0)``: no hit, -1, gives 0), 0 where it
+    is > ``far``; |cos incidence| = |float32 ``dots[i]``| * ``rinv[pixel]``. Writes into the
+    flat float32 images ``depth`` and ``cos``."""
+    zero = np.float32(0.0)
+    for i in range(pix.shape[0]):
+        k = pix[i]
+        z = np.float32(dist[i])
+        if not (z >= zero or z != z):  # np.maximum keeps its first argument unless less
+            z = zero
+        depth[k] = zero if z > far else z
+        cos[k] = abs(np.float32(dots[i])) * rinv[k]
