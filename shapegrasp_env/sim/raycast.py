@@ -419,13 +419,18 @@ class RayModel:
         ids = geoms[boxes]
         axes = data.geom_xmat[ids].reshape(-1, 3, 3)  # columns: the box's axes in world
         half = self.model.geom_size[ids]
-        toward = np.einsum("bia,bi->ba", axes, p - data.geom_xpos[ids])  # camera, box frame
+        pos = data.geom_xpos[ids]
+        toward = np.einsum("bia,bi->ba", axes, p - pos)  # camera, box frame
+        pts = world[others]  # (G, 8, 3)
+        rays = pts[None] - p  # (1, G, 8, 3): camera to corner
+        mine = others[None, :] == boxes[:, None]  # a box does not hide itself
         for a in range(3):  # each box's face on the camera's side, normal to axis a
+            front = np.abs(toward[:, a]) > half[:, a] + 1e-9  # camera outside the face plane
+            if not front.any():
+                continue  # no face hides anything
             side = np.where(toward[:, a] >= 0, 1.0, -1.0)
             normal = axes[:, :, a] * side[:, None]  # (B, 3)
-            centre = data.geom_xpos[ids] + normal * half[:, a, None]
-            front = np.abs(toward[:, a]) > half[:, a] + 1e-9  # camera outside the face plane
-            pts = world[others]  # (G, 8, 3)
+            centre = pos + normal * half[:, a, None]
             depth = (
                 np.einsum("bi,gki->bgk", normal, pts)
                 - np.einsum("bi,bi->b", normal, centre)[:, None, None]
@@ -433,16 +438,21 @@ class RayModel:
             height = np.einsum("bi,bi->b", normal, p - centre)  # > 0: camera in front
             with np.errstate(divide="ignore", invalid="ignore"):  # NaN: not inside, kept
                 t = height[:, None, None] / (height[:, None, None] - depth)  # ray parameter
-                cross = p + t[..., None] * (pts[None] - p)  # (B, G, 8, 3) on the face plane
+                cross = p + t[..., None] * rays  # (B, G, 8, 3) on the face plane
                 rel = cross - centre[:, None, None, :]
-                inside = np.ones(t.shape, dtype=bool)
-                for b_axis in (x for x in range(3) if x != a):
-                    along = np.einsum("bgki,bi->bgk", rel, axes[:, :, b_axis])
-                    inside &= np.abs(along) < half[:, b_axis, None, None] * (1 - 1e-9)
+                b1, b2 = (x for x in range(3) if x != a)
+                inside = self._within(rel, axes[:, :, b1], half[:, b1])
+                inside &= self._within(rel, axes[:, :, b2], half[:, b2])
             behind = (depth < -1e-9).all(2) & inside.all(2) & front[:, None]
-            mine = others[None, :] == boxes[:, None]  # a box does not hide itself
             hidden[others] |= (behind & ~mine).any(0)
         return hidden
+
+    @staticmethod
+    def _within(rel: np.ndarray, axis: np.ndarray, half: np.ndarray) -> np.ndarray:
+        """(B, G, 8) points ``rel`` (from each box's face centre) within the face's half
+        extent ``half`` (B,) along its in-plane ``axis`` (B, 3), less a relative 1e-9."""
+        along = np.einsum("bgki,bi->bgk", rel, axis)
+        return np.abs(along) < half[:, None, None] * (1 - 1e-9)
 
     def _sync(self, data: mujoco.MjData) -> None:
         """Copy the seen geoms' world poses into the ray model's data."""
