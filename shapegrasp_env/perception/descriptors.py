@@ -39,7 +39,7 @@ from shapegrasp_env.perception.primitives import (
     SpherePrimitive,
 )
 from shapegrasp_env.perception.segmentation import Segment
-from shapegrasp_env.perception.vec import cross, norm
+from shapegrasp_env.perception.vec import clip01, cross, norm
 
 
 @dataclass(frozen=True)
@@ -122,7 +122,7 @@ def describe(surface: SurfaceImage, segments: list[Segment], intrinsics: CameraI
 
         def quality(fit: BatchFit, vis: float, shape: float, ev: float, i: int = i,
                     seg: Segment = seg, n_px: int = n_px) -> FitQuality:
-            v = float(np.clip(vis / rc.visibility_full, 0.0, 1.0))
+            v = clip01(vis / rc.visibility_full)
             v *= min(1.0, rc.visibility_max / max(vis, 1e-9))
             score = float(fit.inlier_ratio[i]) * v * shape * ev
             return FitQuality(inlier_ratio=float(fit.inlier_ratio[i]), visibility=float(vis),
@@ -232,10 +232,10 @@ def _planar(surface: SurfaceImage, seg: Segment, point: np.ndarray, normal: np.n
         view = center / max(norm(center), 1e-9)
         expected = face_area * abs(float(view @ normal)) * f2 / max(center[2], 1e-6) ** 2
         vis = len(pts) / max(expected, 1e-9)
-        v = float(np.clip(vis / config.ransac.visibility_full, 0.0, 1.0))
-        s = float(np.clip(shape, 0.0, 1.0)) ** exponent
+        v = clip01(vis / config.ransac.visibility_full)
+        s = clip01(shape) ** exponent
         return FitQuality(inlier_ratio=base.inlier_ratio, visibility=float(vis),
-                          shape_ratio=float(np.clip(shape, 0.0, 1.0)), evidence=base.evidence,
+                          shape_ratio=clip01(shape), evidence=base.evidence,
                           score=base.score * s * v, segment_id=base.segment_id,
                           threshold_set=base.threshold_set, n_pixels=base.n_pixels)
 

@@ -25,7 +25,7 @@ from shapegrasp_env.perception.inputs import check_inputs
 from shapegrasp_env.perception.normals import estimate_surface, point_image
 from shapegrasp_env.perception.pregrasp import PreGrasp, Region, pregrasps_for
 from shapegrasp_env.perception.segmentation import Segment, segment_soup
-from shapegrasp_env.perception.vec import norm
+from shapegrasp_env.perception.vec import clip01, norm
 
 
 @dataclass
@@ -131,7 +131,7 @@ class PerceptionPipeline:
                 if n > cfg.accessibility.max_collisions:
                     continue
                 pg.accessibility = float(np.exp(-n / cfg.accessibility.collision_scale))
-                pg.score = float(np.clip(pg.score * pg.accessibility, 0.0, 1.0))
+                pg.score = clip01(pg.score * pg.accessibility)
                 kept.append(pg)
             candidates = kept
         lap("accessibility")
@@ -228,7 +228,7 @@ def _to_world(p: PreGrasp, T: np.ndarray) -> PreGrasp:
         region = Region(kind=r.kind, origin=R @ r.origin + T[:3, 3],
                         base_rotation=R @ r.base_rotation, offset=r.offset, bounds=r.bounds,
                         axis=None if r.axis is None else R @ r.axis, x_offset=r.x_offset)
-    return PreGrasp(strategy=p.strategy, score=float(np.clip(p.score, 0.0, 1.0)),
+    return PreGrasp(strategy=p.strategy, score=clip01(p.score),
                     preshape=p.preshape, pose=T @ p.pose, primitive=p.primitive.transformed(T),
                     quality=p.quality, region=region, region_coords=p.region_coords,
                     g_points=p.g_points, g_maxpoints=p.g_maxpoints,

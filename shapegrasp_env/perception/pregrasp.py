@@ -44,6 +44,9 @@ from shapegrasp_env.perception.primitives import (
 )
 from shapegrasp_env.perception.vec import cross, norm
 
+_EYE3, _EYE4 = np.eye(3), np.eye(4)  # read-only: np.eye per call costs more than the math
+_EYE3.flags.writeable = _EYE4.flags.writeable = False
+
 STRATEGIES = ("sphere", "cylinder", "box", "disk", "centroid")
 PRESHAPES = {"sphere": "spherical", "cylinder": "cylindrical", "box": "cylindrical",
              "disk": "spherical", "centroid": "spherical"}
@@ -77,7 +80,7 @@ class Region:
             shift = q[0] * self.axis
         elif self.kind == "rotation":
             R = rotation_about(self.axis, q[0]) @ R
-        T = np.eye(4)
+        T = _EYE4.copy()
         T[:3, :3] = R
         T[:3, 3] = self.origin + shift - self.offset * R[:, 2] + self.x_offset * R[:, 0]
         return T
@@ -99,7 +102,7 @@ class Region:
             shift = qs[:, 0:1] * self.axis
         else:
             R = rotations_about(self.axis, qs[:, 0]) @ R0
-        T = np.broadcast_to(np.eye(4), (G, 4, 4)).copy()
+        T = np.broadcast_to(_EYE4, (G, 4, 4)).copy()
         T[:, :3, :3] = R
         T[:, :3, 3] = (self.origin + shift - self.offset * R[:, :, 2]
                        + self.x_offset * R[:, :, 0])
@@ -170,7 +173,7 @@ def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
     a = np.asarray(axis, float)
     a = a / norm(a)
     K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * (K @ K)
+    return _EYE3 + np.sin(angle) * K + (1 - np.cos(angle)) * (K @ K)
 
 
 def rotations_about(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
@@ -179,7 +182,7 @@ def rotations_about(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
     a = a / norm(a)
     K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
     ang = np.asarray(angles, float)[:, None, None]
-    return np.eye(3) + np.sin(ang) * K + (1 - np.cos(ang)) * (K @ K)
+    return _EYE3 + np.sin(ang) * K + (1 - np.cos(ang)) * (K @ K)
 
 
 def _frame(z: np.ndarray, y_hint: np.ndarray) -> np.ndarray:
@@ -190,7 +193,7 @@ def _frame(z: np.ndarray, y_hint: np.ndarray) -> np.ndarray:
         y = cross(z, [1.0, 0, 0]) if abs(z[0]) < 0.9 else cross(z, [0, 1.0, 0])
     y = y / norm(y)
     x = cross(y, z)
-    return np.stack([x, y, z], axis=1)
+    return np.array((x, y, z)).T.copy()  # columns x, y, z (C order, as np.stack gives)
 
 
 def _horizontal_x(z: np.ndarray, up: np.ndarray) -> np.ndarray:

@@ -24,6 +24,15 @@ def cross(a, b) -> np.ndarray:
     return out
 
 
+def clip01(x: float) -> float:
+    """``float(np.clip(x, 0.0, 1.0))`` of one number without numpy's per-call overhead; the
+    same value, -0.0 and NaN included (numpy's clip keeps its argument on a tie)."""
+    if x != x:
+        return float(x)
+    x = x if x >= 0.0 else 0.0
+    return float(x if x <= 1.0 else 1.0)
+
+
 def norm(v) -> np.floating:
     """``np.linalg.norm`` of one vector, the same value (it is ``sqrt(v.dot(v))`` too)."""
     v = v if isinstance(v, np.ndarray) else np.asarray(v, dtype=float)
