@@ -171,7 +171,7 @@ class _VolumeObjective:
             count = mask.sum(axis=1)
             inside = mask.astype(float)
         mean_n = inside @ self.nrm
-        length = np.linalg.norm(mean_n, axis=1)
+        length = np.sqrt(np.add.reduce(mean_n * mean_n, axis=1))  # np.linalg.norm's sum
         e = mean_n / np.maximum(length, 1e-12)[:, None]
         align = np.einsum("gi,gi->g", -R[:, :, 2], e) * (count > 0)
         # a surface seen obliquely yields fewer points: the most it can give is g_max

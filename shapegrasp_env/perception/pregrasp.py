@@ -30,6 +30,7 @@ All computations here are in the camera frame; the pipeline maps results to the 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -72,14 +73,14 @@ class Region:
         if not q.any():
             pass
         elif self.kind == "cylindrical":
-            R = rotation_about(self.axis, q[0]) @ R
+            R = _rotation(self._axis_terms, q[0]) @ R
             shift = q[1] * self.axis if len(q) > 1 else shift
         elif self.kind == "spherical":
-            R = rotation_about(R[:, 0], q[0]) @ rotation_about(R[:, 1], q[1]) @ R
+            R = _rotation(self._x_terms, q[0]) @ _rotation(self._y_terms, q[1]) @ R
         elif self.kind == "translation":
             shift = q[0] * self.axis
         elif self.kind == "rotation":
-            R = rotation_about(self.axis, q[0]) @ R
+            R = _rotation(self._axis_terms, q[0]) @ R
         T = _EYE4.copy()
         T[:3, :3] = R
         T[:3, 3] = self.origin + shift - self.offset * R[:, 2] + self.x_offset * R[:, 0]
@@ -92,21 +93,36 @@ class Region:
         R0 = self.base_rotation
         shift = np.zeros((G, 3))
         if self.kind == "cylindrical":
-            R = rotations_about(self.axis, qs[:, 0]) @ R0
+            R = _rotations(self._axis_terms, qs[:, 0]) @ R0
             if qs.shape[1] > 1:
                 shift = qs[:, 1:2] * self.axis
         elif self.kind == "spherical":
-            R = rotations_about(R0[:, 0], qs[:, 0]) @ rotations_about(R0[:, 1], qs[:, 1]) @ R0
+            R = _rotations(self._x_terms, qs[:, 0]) @ _rotations(self._y_terms, qs[:, 1]) @ R0
         elif self.kind == "translation":
             R = np.broadcast_to(R0, (G, 3, 3)).copy()
             shift = qs[:, 0:1] * self.axis
         else:
-            R = rotations_about(self.axis, qs[:, 0]) @ R0
-        T = np.broadcast_to(_EYE4, (G, 4, 4)).copy()
+            R = _rotations(self._axis_terms, qs[:, 0]) @ R0
+        T = np.empty((G, 4, 4))
+        T[:, 3] = _EYE4[3]
         T[:, :3, :3] = R
         T[:, :3, 3] = (self.origin + shift - self.offset * R[:, :, 2]
                        + self.x_offset * R[:, :, 0])
         return T
+
+    # Rodrigues terms of the region's rotation axes, once per region (refinement evaluates
+    # many poses of one region)
+    @cached_property
+    def _axis_terms(self) -> tuple[np.ndarray, np.ndarray]:
+        return _rodrigues_terms(self.axis)
+
+    @cached_property
+    def _x_terms(self) -> tuple[np.ndarray, np.ndarray]:
+        return _rodrigues_terms(self.base_rotation[:, 0])
+
+    @cached_property
+    def _y_terms(self) -> tuple[np.ndarray, np.ndarray]:
+        return _rodrigues_terms(self.base_rotation[:, 1])
 
     def distances(self, qs: np.ndarray) -> np.ndarray:
         """(G, 2) angular and linear distances from the origin (vectorized ``distance``)."""
@@ -168,21 +184,36 @@ class PreGrasp:
         return self.pose[:3, 3]
 
 
-def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
-    """Rodrigues rotation matrix."""
+def _rodrigues_terms(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """K, the cross-product matrix of the unit ``axis``, and K @ K: the rotation by t about
+    the axis is I + sin(t) K + (1 - cos(t)) K @ K."""
     a = np.asarray(axis, float)
     a = a / norm(a)
     K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-    return _EYE3 + np.sin(angle) * K + (1 - np.cos(angle)) * (K @ K)
+    return K, K @ K
+
+
+def _rotation(terms: tuple[np.ndarray, np.ndarray], angle: float) -> np.ndarray:
+    """Rodrigues rotation by ``angle`` from an axis's ``_rodrigues_terms``."""
+    K, KK = terms
+    return _EYE3 + np.sin(angle) * K + (1 - np.cos(angle)) * KK
+
+
+def _rotations(terms: tuple[np.ndarray, np.ndarray], angles: np.ndarray) -> np.ndarray:
+    """(G, 3, 3) Rodrigues rotations by each angle from an axis's ``_rodrigues_terms``."""
+    K, KK = terms
+    ang = np.asarray(angles, float)[:, None, None]
+    return _EYE3 + np.sin(ang) * K + (1 - np.cos(ang)) * KK
+
+
+def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rodrigues rotation matrix."""
+    return _rotation(_rodrigues_terms(axis), angle)
 
 
 def rotations_about(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
     """(G, 3, 3) Rodrigues rotations about one axis by each angle."""
-    a = np.asarray(axis, float)
-    a = a / norm(a)
-    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-    ang = np.asarray(angles, float)[:, None, None]
-    return _EYE3 + np.sin(ang) * K + (1 - np.cos(ang)) * (K @ K)
+    return _rotations(_rodrigues_terms(axis), angles)
 
 
 def _frame(z: np.ndarray, y_hint: np.ndarray) -> np.ndarray:
