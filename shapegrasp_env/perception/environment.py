@@ -69,11 +69,16 @@ def environment_cloud(surface: SurfaceImage, stride: int, fx: float, fy: float) 
 def _own_surface(primitive, pts: np.ndarray, tol: float) -> np.ndarray:
     """Points on or inside the primitive (they are the object, not the environment)."""
     if isinstance(primitive, SpherePrimitive):
-        return np.linalg.norm(pts - primitive.center, axis=1) < primitive.radius + tol
+        return _row_norms(pts - primitive.center) < primitive.radius + tol
     v = pts - primitive.center
     h = v @ primitive.axis
-    radial = np.linalg.norm(v - h[:, None] * primitive.axis, axis=1)
+    radial = _row_norms(v - h[:, None] * primitive.axis)
     return (radial < primitive.radius + tol) & (np.abs(h) < primitive.height / 2 + tol)
+
+
+def _row_norms(v: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(v, axis=1)`` (the same sum) without its per-call overhead."""
+    return np.sqrt(np.add.reduce(v * v, axis=1))
 
 
 def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.ndarray,
@@ -92,8 +97,8 @@ def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.nd
     if isinstance(prim, CylinderPrimitive):
         radius += prim.height / 2
     x, y, z = (cloud.points_t[i] - region.origin[i] for i in range(3))
-    near = (x ** 2 + y ** 2 + z ** 2) < radius * radius
-    if not near.any():
+    near = np.flatnonzero((x ** 2 + y ** 2 + z ** 2) < radius * radius)
+    if not near.size:
         return pg
     pts, nrm = cloud.points[near], cloud.normals[near]
     pix = cloud.pixels[near]
@@ -159,8 +164,9 @@ class _VolumeObjective:
         # (G, 3, n) coordinates in the hand frames, one 2-D product per pose: numpy's stacked
         # matmul does not call BLAS for these shapes (5x slower, same values)
         local = np.empty((len(qs), 3, len(self.pts)))
+        offsets = self.pts_t[None] - t[:, :, None]  # (G, 3, n), one subtraction for all
         for g in range(len(qs)):
-            np.matmul(R[g].T, self.pts_t - t[g][:, None], out=local[g])
+            np.matmul(R[g].T, offsets[g], out=local[g])
         if jit.ENABLED:  # the same mask and counts, compiled
             inside, count = jit.inside_volume(local, rc.volume_half_x, rc.volume_half_y,
                                               rc.volume_z_behind, self.reach)
@@ -171,7 +177,7 @@ class _VolumeObjective:
             count = mask.sum(axis=1)
             inside = mask.astype(float)
         mean_n = inside @ self.nrm
-        length = np.sqrt(np.add.reduce(mean_n * mean_n, axis=1))  # np.linalg.norm's sum
+        length = _row_norms(mean_n)
         e = mean_n / np.maximum(length, 1e-12)[:, None]
         align = np.einsum("gi,gi->g", -R[:, :, 2], e) * (count > 0)
         # a surface seen obliquely yields fewer points: the most it can give is g_max
