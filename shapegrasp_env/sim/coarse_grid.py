@@ -139,7 +139,7 @@ class CoarseGrid:
         self._mark_rects(uniform, view.thin_rects)
         need = self._tile_pix[~uniform.ravel()].ravel()
         need = need[need >= 0]  # (a few repeats in padded border tiles are harmless)
-        vec_n = self._rays[need] @ R.T
+        vec_n = np.take(self._rays, need, axis=0) @ R.T  # take: ~6x faster than rays[need]
         nd, ng, nn = caster.cast(data, p, vec_n, need, view, cutoff)
 
         # Interpolate inverse depth everywhere (separably), then overwrite what was cast.

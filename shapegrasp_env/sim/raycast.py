@@ -531,14 +531,14 @@ class RayModel:
                 np.empty((idx.size, 3)),
             )
             self._multi_ray(
-                self.model, data, p, np.ascontiguousarray(vec[idx]), self.geomgroup,
+                self.model, data, p, np.take(vec, idx, axis=0), self.geomgroup,
                 self.exclude_body, g2, d2, n2, cutoff,
             )  # fmt: skip
             d[idx], g[idx], nrm[idx] = d2, g2, n2
             fast = np.flatnonzero(~slow)
             if fast.size:
                 d[fast], g[fast], nrm[fast] = self._cast_private(
-                    p, np.ascontiguousarray(vec[fast]), pix[fast], view.mesh_mask, cutoff
+                    p, np.take(vec, fast, axis=0), pix[fast], view.mesh_mask, cutoff
                 )
             return d, g, nrm
         return self._cast_private(p, vec, pix, view.mesh_mask, cutoff)
@@ -558,7 +558,7 @@ class RayModel:
                         np.empty(idx.size),
                         np.empty((idx.size, 3)),
                     )
-                    self._ray(p, np.ascontiguousarray(vec[idx]), groups, gg, dd, nn, cutoff)
+                    self._ray(p, np.take(vec, idx, axis=0), groups, gg, dd, nn, cutoff)
                     g[idx], d[idx], nrm[idx] = gg, dd, nn
         return d, self._scene_id[g + 1], nrm
 
