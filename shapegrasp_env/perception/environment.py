@@ -59,8 +59,8 @@ def environment_cloud(surface: SurfaceImage, stride: int, fx: float, fy: float) 
     keep = surface.valid[::stride, ::stride]
     pix = idx[keep]
     return EnvironmentCloud(
-        points=surface.points.reshape(-1, 3)[pix].astype(np.float64),
-        normals=surface.normals.reshape(-1, 3)[pix].astype(np.float64),
+        points=np.take(surface.points.reshape(-1, 3), pix, axis=0).astype(np.float64),
+        normals=np.take(surface.normals.reshape(-1, 3), pix, axis=0).astype(np.float64),
         has_normal=surface.has_normal.reshape(-1)[pix],
         pixels=pix, stride=stride,
         pixel_area_scale=stride * stride * (320.0 / w) ** 2, f2=fx * fy)
@@ -100,13 +100,15 @@ def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.nd
     near = np.flatnonzero((x ** 2 + y ** 2 + z ** 2) < radius * radius)
     if not near.size:
         return pg
-    pts, nrm = cloud.points[near], cloud.normals[near]
+    # np.take: the same rows as fancy or boolean row indexing, several times faster
+    pts, nrm = np.take(cloud.points, near, axis=0), np.take(cloud.normals, near, axis=0)
     pix = cloud.pixels[near]
     at = np.minimum(np.searchsorted(segment_pixels, pix), len(segment_pixels) - 1)
     env = segment_pixels[at] != pix  # not in the (sorted) segment
     env &= ~_own_surface(prim, pts, config.ransac.inlier_distance)
     env &= cloud.has_normal[near]
-    pts, nrm = pts[env], nrm[env]
+    env = np.flatnonzero(env)
+    pts, nrm = np.take(pts, env, axis=0), np.take(nrm, env, axis=0)
     z_mid = max(float(region.origin[2]), 0.05)
     g_max = (4 * rc.volume_half_x * rc.volume_half_y) * cloud.f2 / (z_mid * z_mid)
     g_max /= cloud.stride * cloud.stride
