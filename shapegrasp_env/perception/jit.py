@@ -111,7 +111,8 @@ def segment_labels(node, z, nx, ny, nz, t_depth, cos_t, depth_floor, h, w):
     (H * W,) uint8 ``node``; ``z`` and the normal components flat float32; thresholds as
     float32, as numpy compares them): the pair predicate and the 4-connected components of
     the pixel-pair graph, numbered 1, 2, ... in raster order of their first pixel (as
-    ``scipy.ndimage.label`` numbers them on the (2H, 2W) grid); 0 for pixels in none."""
+    ``scipy.ndimage.label`` numbers them on the (2H, 2W) grid); 0 for pixels in none. Also
+    returns the pixels per label (``np.bincount`` of the labels), counted in the last pass."""
     n = h * w
     # the pair predicate; right[p] pairs p with p + 1, down[p] p with p + w (uint8: numba's
     # bool arrays do not vectorize)
@@ -162,9 +163,12 @@ def segment_labels(node, z, nx, ny, nz, t_depth, cos_t, depth_floor, h, w):
             final[lab] = k
         else:
             final[lab] = final[root]
+    counts = np.zeros(k + 1, np.intp)
     for p in range(n):
-        labels[p] = final[labels[p]]
-    return labels
+        lab = final[labels[p]]
+        labels[p] = lab
+        counts[lab] += 1
+    return labels, counts
 
 
 @compile_if_available

@@ -71,8 +71,10 @@ def pair_terms(surface: SurfaceImage, depth_floor: float) -> PairTerms:
 
 
 def _component_labels(surface: SurfaceImage, thresholds: ThresholdSet,
-                      terms: PairTerms | tuple, depth_floor: float) -> np.ndarray:
-    """(H * W,) component labels of one segmentation, 0 for pixels in no segment.
+                      terms: PairTerms | tuple,
+                      depth_floor: float) -> tuple[np.ndarray, np.ndarray]:
+    """(H * W,) component labels of one segmentation, 0 for pixels in no segment, and the
+    pixels per label (``np.bincount`` of the labels).
 
     The depth threshold grows with z^2 (see ``ThresholdSet``). The pixel-pair graph is
     labelled on a (2H, 2W) grid whose (even, even) cells are pixels and whose cells between
@@ -103,7 +105,8 @@ def _component_labels(surface: SurfaceImage, thresholds: ThresholdSet,
     grid[:, 1, :, 0] = down.reshape(h, w)
     labels, _ = label(grid.reshape(2 * h, 2 * w))
     # intp: what bincount and fancy indexing convert to anyway (once here, not per use)
-    return labels.reshape(h, 2, w, 2)[:, 0, :, 0].astype(np.intp).ravel()
+    labels = labels.reshape(h, 2, w, 2)[:, 0, :, 0].astype(np.intp).ravel()
+    return labels, np.bincount(labels)
 
 
 def segment_soup(surface: SurfaceImage, threshold_sets: tuple[ThresholdSet, ...],
@@ -117,8 +120,7 @@ def segment_soup(surface: SurfaceImage, threshold_sets: tuple[ThresholdSet, ...]
     terms = (tuple(np.ascontiguousarray(surface.normals[..., i]).ravel() for i in range(3))
              if jit.ENABLED else pair_terms(surface, depth_floor))
     for k, thresholds in enumerate(threshold_sets):
-        labels = _component_labels(surface, thresholds, terms, depth_floor)  # 0: no segment
-        counts = np.bincount(labels)
+        labels, counts = _component_labels(surface, thresholds, terms, depth_floor)  # 0: none
         counts[0] = 0
         keep = np.flatnonzero(counts >= min_segment_px)  # labels, not indices
         if len(keep) > max_segments:
