@@ -1,4 +1,5 @@
-"""The learned policy: sb3-contrib MaskablePPO over the candidate table and the action mask.
+"""The learned policy: sb3-contrib MaskablePPO (or SB3 DQN) over the candidate table and the
+action mask.
 
 The learner sees what the scripted policies see, the descriptor scores and features of every
 slot (``"candidates"``) and which slots are filled (``"action_mask"``), not the raw depth image:
@@ -8,12 +9,17 @@ Dict observation space (``with_observation_space``), so plain sb3-contrib works 
     model = MaskablePPO.load("model.zip")          # imports policies.slot_network itself
     action, _ = model.predict(obs, action_masks=env.unwrapped.action_masks())
 
+    model = DQN.load("dqn.zip")                    # a DQN selector (algorithm: dqn)
+    action, _ = model.predict(obs, deterministic=True)   # its Q network reads the mask in obs
+
 ``CandidateObservation`` (depth dropped) is what training rolls out on, so the rollout buffer
 does not hold 15 depth images per step; nothing the networks compute depends on it.
 """
 
 from __future__ import annotations
 
+import json
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -65,6 +71,9 @@ def with_observation_space(model: Any, observation_space: spaces.Dict) -> Any:
                              f"{observation_space[key].shape}")
     model.observation_space = observation_space
     model.policy.observation_space = observation_space
+    for net in ("q_net", "q_net_target"):  # a DQN's Q networks preprocess by their own space
+        if hasattr(model.policy, net):
+            getattr(model.policy, net).observation_space = observation_space
     return model
 
 
@@ -92,8 +101,50 @@ def check_spaces(model: Any, observation_space: spaces.Space, action_space: spac
         )
 
 
+def is_dqn(model: Any) -> bool:
+    """Whether ``model`` is an SB3 DQN (its mask is in the observation, not an argument)."""
+    try:
+        from stable_baselines3 import DQN
+    except ImportError:  # pragma: no cover - the learn extra is optional
+        return False
+    return isinstance(model, DQN)
+
+
+class MaskedPredictor:
+    """``predict(obs, action_masks=..., deterministic=...)`` for MaskablePPO and DQN alike:
+    a DQN gets the mask written into the observation (its network masks by it) and acts
+    greedily (epsilon-greedy exploration is for training only)."""
+
+    def __init__(self, model: Any) -> None:
+        self.model, self.dqn = model, is_dqn(model)
+
+    def predict(self, observation: dict[str, np.ndarray], state: Any = None,
+                episode_start: np.ndarray | None = None, deterministic: bool = True,
+                action_masks: np.ndarray | None = None) -> tuple[np.ndarray, Any]:
+        obs = {k: np.asarray(observation[k]) for k in self.model.observation_space.spaces}
+        mask = obs["action_mask"] if action_masks is None else action_masks
+        if self.dqn:
+            obs["action_mask"] = np.asarray(mask).astype(obs["action_mask"].dtype)
+            return self.model.predict(obs, state=state, episode_start=episode_start,
+                                      deterministic=True)
+        return self.model.predict(obs, state=state, episode_start=episode_start,
+                                  deterministic=deterministic,
+                                  action_masks=np.asarray(mask).astype(bool))
+
+
+def _saved_algorithm(path: Path) -> str:
+    """``"dqn"`` or ``"ppo"``: what an SB3 zip holds (its saved attributes tell them apart)."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            data = json.loads(archive.read("data"))
+    except (zipfile.BadZipFile, KeyError, ValueError) as exc:
+        raise ValueError(f"{str(path)!r} is not a saved SB3 model ({exc})") from exc
+    return "dqn" if "target_update_interval" in data else "ppo"
+
+
 class LearnedPolicy(Policy):
-    """A MaskablePPO model loaded from a ``.zip``, behind the common ``predict`` interface."""
+    """A MaskablePPO or DQN model loaded from a ``.zip``, behind the common ``predict``
+    interface."""
 
     name = "learned"
 
@@ -108,11 +159,13 @@ class LearnedPolicy(Policy):
             raise FileNotFoundError(f"no model file at {str(path)!r} (train one with train.py)")
         try:
             from sb3_contrib import MaskablePPO
+            from stable_baselines3 import DQN
         except ImportError as exc:  # the "learn" extra is optional
             raise ImportError(
                 "the learned policy needs sb3-contrib: pip install 'shapegrasp[learn]'"
             ) from exc
-        model = MaskablePPO.load(str(path), device=device)
+        algorithm = DQN if _saved_algorithm(path) == "dqn" else MaskablePPO
+        model = algorithm.load(str(path), device=device)
         check_spaces(model, env.observation_space, env.action_space, path)
         return cls(SlotLayout.from_env(env), model)
 
@@ -125,15 +178,9 @@ class LearnedPolicy(Policy):
         action_masks: np.ndarray | None = None,
     ) -> tuple[np.ndarray, Any]:
         # the keys the model was saved with (older models: the table and the mask only)
-        obs = {k: np.asarray(observation[k]) for k in self.model.observation_space.spaces}
-        mask = obs["action_mask"] if action_masks is None else action_masks
-        action, state = self.model.predict(
-            obs,
-            state=state,
-            episode_start=episode_start,
-            deterministic=deterministic,
-            action_masks=np.asarray(mask).astype(bool),
-        )
+        action, state = MaskedPredictor(self.model).predict(
+            observation, state=state, episode_start=episode_start,
+            deterministic=deterministic, action_masks=action_masks)
         return np.asarray(action, dtype=np.int64), state
 
     def _act(self, candidates: np.ndarray, mask: np.ndarray, deterministic: bool) -> int:

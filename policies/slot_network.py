@@ -6,7 +6,11 @@ and the context, and a third gives the "next viewpoint" logit and the value from
 Every slot is scored by the same weights, so what is learned about one candidate holds for
 all 15 slots (a flat MLP over the table must learn it 15 times).
 
-Both networks read only ``"candidates"`` and ``"action_mask"`` of the env's Dict observation
+``SlotSharedDQNPolicy`` puts the same head in SB3's DQN: the slot scores are Q-values, the
+"next viewpoint" logit the value of moving on, and actions the mask rules out get a constant
+Q-value below any return.
+
+The networks read only ``"candidates"`` and ``"action_mask"`` of the env's Dict observation
 and ignore ``"depth"``, so a model saved with the env's own observation space predicts on what
 ``gym.make("shapegrasp_env:ShapeGrasp-Table-v0")`` returns. Loading needs nothing but this
 module being importable: ``MaskablePPO.load(path)`` imports ``policies.slot_network`` by
@@ -23,9 +27,12 @@ import torch as th
 from gymnasium import spaces
 from sb3_contrib.common.maskable.policies import MaskableActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.dqn.policies import DQNPolicy, QNetwork
 from torch import nn
 
 TABLE_KEYS = ("candidates", "action_mask")
+EMPTY_SLOT_Q = -1.0
+"""Q-value of a masked action: below any return (rewards are 0 or 1), constant (no gradient)."""
 
 
 def table_shape(observation_space: spaces.Dict) -> tuple[int, int]:
@@ -148,6 +155,61 @@ class SlotSharedPolicy(MaskableActorCriticPolicy):
             self.value_net.apply(partial(self.init_weights, gain=1.0))
         self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1),
                                               **self.optimizer_kwargs)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data["hidden"] = self.hidden
+        data.pop("net_arch", None)
+        return data
+
+
+class SlotSharedQ(nn.Module):
+    """Q-values of the K slots and "next viewpoint" from the slot-shared head's scores; the
+    actions the mask rules out get ``EMPTY_SLOT_Q``, so the greedy action is always valid."""
+
+    def __init__(self, n_slots: int, n_features: int, hidden: int,
+                 activation: type[nn.Module]) -> None:
+        super().__init__()
+        self.head = SlotSharedHead(n_slots, n_features, hidden, activation)
+        self.mask_start = n_slots * n_features
+
+    def forward(self, features: th.Tensor) -> th.Tensor:
+        q = self.head.forward_actor(features)
+        valid = features[:, self.mask_start:] > 0.5
+        return th.where(valid, q, th.full_like(q, EMPTY_SLOT_Q))
+
+
+class SlotSharedQNetwork(QNetwork):
+    """SB3's QNetwork with the slot-shared, masked Q head instead of an MLP."""
+
+    def __init__(self, *args: Any, hidden: int = 64, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        k, f = table_shape(self.observation_space)
+        self.q_net = SlotSharedQ(k, f, hidden, self.activation_fn)
+
+
+class SlotSharedDQNPolicy(DQNPolicy):
+    """DQN policy over the candidate table: every slot's Q-value from the same small MLP.
+
+    The mask is read from the observation, so plain ``DQN.load(path).predict(obs,
+    deterministic=True)`` never picks an empty slot (``deterministic=False`` adds SB3's
+    epsilon-greedy random actions, which may). ``net_arch`` is ignored; ``hidden`` sets the
+    width of every layer.
+    """
+
+    def __init__(self, observation_space: spaces.Dict, action_space: spaces.Discrete,
+                 lr_schedule: Any, hidden: int = 64, **kwargs: Any) -> None:
+        k, _ = table_shape(observation_space)
+        if not isinstance(action_space, spaces.Discrete) or action_space.n != k + 1:
+            raise ValueError(f"action space {action_space} does not fit {k} candidate slots")
+        self.hidden = int(hidden)
+        kwargs.setdefault("features_extractor_class", TableExtractor)
+        kwargs.pop("net_arch", None)
+        super().__init__(observation_space, action_space, lr_schedule, net_arch=[], **kwargs)
+
+    def make_q_net(self) -> QNetwork:
+        net_args = self._update_features_extractor(self.net_args, features_extractor=None)
+        return SlotSharedQNetwork(**net_args, hidden=self.hidden).to(self.device)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()

@@ -129,3 +129,78 @@ def test_plain_sb3_contrib_loads_the_model_in_a_fresh_process(trained, tmp_path)
                             text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-2000:]
     assert result.stdout.startswith("policies.slot_network ")
+
+
+def test_dqn_q_values_of_ruled_out_actions_are_constant_and_lowest() -> None:
+    """The masked Q head: empty slots get EMPTY_SLOT_Q (no gradient) whatever the weights."""
+    from policies.slot_network import EMPTY_SLOT_Q, SlotSharedQ
+
+    rng = np.random.default_rng(3)
+    net = SlotSharedQ(K, F, 16, th.nn.ReLU)
+    features = _features([random_table(rng, 3, 1)[:2] for _ in range(4)])
+    q = net(features)
+    empty = features[:, K * F:] < 0.5
+    assert empty.any() and th.all(q[empty] == EMPTY_SLOT_Q)
+    assert th.all(q[~empty] > EMPTY_SLOT_Q)  # a fresh net's Q-values are near 0
+    q[empty].sum().backward()
+    assert all(p.grad is None or th.all(p.grad == 0) for p in net.parameters())
+
+
+@pytest.fixture(scope="module")
+def trained_dqn(tmp_path_factory) -> tuple[Path, Path]:
+    """The DQN preset, shortened, on the same synthetic collection as ``trained``."""
+    root = tmp_path_factory.mktemp("replay_dqn")
+    data = write_collection(root / "data", n_episodes=240, n_objects=12, seed=0)
+    config = yaml.safe_load((ROOT / "configs" / "train_replay_dqn.yaml").read_text())
+    config.update(data=str(data), timesteps=3072, n_envs=4, eval_freq=1024,
+                  checkpoint_freq=3072)
+    config["dqn"].update(learning_starts=256, target_update_interval=256, buffer_size=4096,
+                         batch_size=64, exploration_fraction=0.2)
+    path = root / "config.yaml"
+    path.write_text(yaml.safe_dump(config))
+    out = root / "run"
+    assert train_main(["--config", str(path), "--out", str(out)]) == 0
+    return out, data
+
+
+def test_dqn_replay_training_learns_to_pick_the_slot_that_held(trained_dqn) -> None:
+    out, _ = trained_dqn
+    validation = json.loads((out / "training.json").read_text())["validation"]
+    assert validation["descriptor_success_rate"] < 0.6
+    assert validation["learned"][-1]["success_rate"] > validation["descriptor_success_rate"] + 0.2
+    from stable_baselines3 import DQN
+
+    from policies.learned import MaskedPredictor
+
+    model = DQN.load(str(out / "model.zip"), device="cpu")
+    test = load_collection(write_collection(out.parent / "test", n_episodes=60, n_objects=4,
+                                            seed=99))
+    result = replay_success(MaskedPredictor(model), ReplayEnv(test))
+    assert result["success_rate"] > 0.6, result
+    assert result["grasps"] == sum(s["grasps"] for s in result["per_strategy"].values())
+
+
+def test_plain_sb3_dqn_loads_and_never_picks_an_empty_slot(trained_dqn, tmp_path) -> None:
+    """``DQN.load(path).predict(obs, deterministic=True)`` on gym.make's own observation, and
+    evaluate's ``--policy learned --model`` loads the DQN zip by itself."""
+    out, _ = trained_dqn
+    script = (
+        "import gymnasium as gym, numpy as np\n"
+        "from stable_baselines3 import DQN\n"
+        "from policies import make_policy\n"
+        f"model = DQN.load({str(out / 'model.zip')!r}, device='cpu')\n"
+        "env = gym.make('shapegrasp_env:ShapeGrasp-Table-v0', fast=True, hold_s=1.0,\n"
+        "               objects=('tea_box',))\n"
+        "obs, _ = env.reset(seed=0)\n"
+        "mask = env.unwrapped.action_masks()\n"
+        "action, _ = model.predict(obs, deterministic=True)\n"
+        "assert mask[int(action)]\n"
+        f"policy = make_policy('learned', env.unwrapped, model={str(out / 'model.zip')!r})\n"
+        "same, _ = policy.predict(obs, action_masks=mask)\n"
+        "assert int(same) == int(action)\n"
+        "print(type(model.policy).__module__, int(action))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,
+                            text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.startswith("policies.slot_network ")

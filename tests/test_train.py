@@ -185,3 +185,18 @@ def test_train_fraction_trains_on_nested_object_subsets_and_keeps_validation(
     for bad in (0.0, 1.5):
         with pytest.raises(ConfigError, match="train_fraction"):
             from_mapping(TrainConfig, {"train_fraction": bad})
+
+
+def test_dqn_configs_are_checked_naming_the_key(tmp_path: Path) -> None:
+    """DQN trains the slot network on a collection only; its numbers are range-checked."""
+    from shapegrasp_env.evaluation.training import train
+
+    with pytest.raises(ConfigError, match="policy: slot"):
+        from_mapping(TrainConfig, {"algorithm": "dqn", "policy": "flat"})
+    with pytest.raises(ConfigError, match=r"dqn\.batch_size"):
+        from_mapping(TrainConfig, {"algorithm": "dqn", "dqn": {"batch_size": 0}})
+    with pytest.raises(ConfigError, match=r"dqn\.exploration_final_eps"):
+        from_mapping(TrainConfig, {"algorithm": "dqn", "dqn": {"exploration_final_eps": 1.5}})
+    with pytest.raises(ConfigError, match="trial collection only"):
+        train(from_mapping(TrainConfig, {"algorithm": "dqn"}), tmp_path / "run")
+    assert not (tmp_path / "run").exists()

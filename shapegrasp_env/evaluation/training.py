@@ -26,8 +26,8 @@ import yaml
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 
 from policies import make_policy
-from policies.learned import CandidateObservation, with_observation_space
-from policies.slot_network import SlotSharedPolicy, TableExtractor
+from policies.learned import CandidateObservation, MaskedPredictor, with_observation_space
+from policies.slot_network import SlotSharedDQNPolicy, SlotSharedPolicy, TableExtractor
 from shapegrasp_env.config import ConfigError, from_yaml, replace, to_dict
 from shapegrasp_env.envs.config import scenario_config
 from shapegrasp_env.envs.object_pool import ObjectPool
@@ -69,6 +69,36 @@ class PPOConfig:
         _check_range("ppo.hidden", self.hidden, low=1)
 
 
+@dataclass(frozen=True)
+class DQNConfig:
+    """DQN hyperparameters (``algorithm: dqn``; replay training only); the defaults are
+    configs/train_replay_dqn.yaml's, exploration chosen on held-out generated objects
+    (docs/learning.md)."""
+
+    learning_rate: float = 3e-4
+    buffer_size: int = 100_000
+    learning_starts: int = 2_000
+    batch_size: int = 256
+    train_freq: int = 1  # vector-env steps (of n_envs transitions each) between updates
+    gradient_steps: int = 2
+    target_update_interval: int = 2_000
+    exploration_fraction: float = 0.05
+    exploration_final_eps: float = 0.05
+    gamma: float = 0.99
+    hidden: int = 64  # the slot-shared Q network's layer width
+
+    def __post_init__(self) -> None:
+        _check_range("dqn.learning_rate", self.learning_rate, low=0.0, low_open=True)
+        for name in ("buffer_size", "batch_size", "train_freq", "gradient_steps",
+                     "target_update_interval", "hidden"):
+            _check_range(f"dqn.{name}", getattr(self, name), low=1)
+        _check_range("dqn.learning_starts", self.learning_starts, low=0)
+        _check_range("dqn.exploration_fraction", self.exploration_fraction, low=0.0, high=1.0)
+        _check_range("dqn.exploration_final_eps", self.exploration_final_eps, low=0.0,
+                     high=1.0)
+        _check_range("dqn.gamma", self.gamma, low=0.0, high=1.0)
+
+
 def _check_range(path: str, value: float, low: float | None = None, high: float | None = None,
                  low_open: bool = False) -> None:
     """ConfigError naming ``path`` unless ``value`` is finite and within the bounds."""
@@ -88,6 +118,9 @@ class TrainConfig:
     # "slot": one MLP scores every slot (policies.slot_network); "flat": an MLP over the
     # flattened table (the first learner's network)
     policy: Literal["slot", "flat"] = "slot"
+    # "ppo": sb3-contrib MaskablePPO; "dqn": SB3 DQN with the slot-shared masked Q network
+    # (replay training on a collection only: its exploration takes empty slots too)
+    algorithm: Literal["ppo", "dqn"] = "ppo"
     timesteps: int = 20_000
     n_envs: int = 2
     vec_env: Literal["subproc", "dummy"] = "subproc"
@@ -104,6 +137,7 @@ class TrainConfig:
     eval_seed: int = 10_000  # evaluation episodes use seeds eval_seed + i
     checkpoint_freq: int = 5_000  # total env steps between checkpoints
     ppo: PPOConfig = field(default_factory=PPOConfig)
+    dqn: DQNConfig = field(default_factory=DQNConfig)
     # Replay training: `data` is a collection folder (scripts/collect.py); the envs replay its
     # tables (envs.replay) instead of simulating, env/train_objects/eval_objects are unused,
     # and val_fraction of its objects (drawn with split_seed) are held out for validation.
@@ -137,7 +171,9 @@ class TrainConfig:
             ):
                 raise ConfigError(f"{name}.procedural must be an integer >= 1 (the number of "
                                   f"generated objects), got {objects['procedural']!r}")
-        if self.ppo.batch_size > self.rollout_steps:
+        if self.algorithm == "dqn" and self.policy != "slot":
+            raise ConfigError("algorithm: dqn trains the slot network only (policy: slot)")
+        if self.algorithm == "ppo" and self.ppo.batch_size > self.rollout_steps:
             raise ConfigError(f"ppo.batch_size ({self.ppo.batch_size}) is larger than one "
                               f"rollout, ppo.n_steps x n_envs = {self.rollout_steps}")
         if self.timesteps < self.rollout_steps:
@@ -150,8 +186,9 @@ class TrainConfig:
 
     @property
     def rollout_steps(self) -> int:
-        """Env steps per PPO update (SB3 trains in whole rollouts)."""
-        return self.ppo.n_steps * self.n_envs
+        """Env steps per PPO update (SB3 trains in whole rollouts); DQN: one step of every
+        env."""
+        return self.ppo.n_steps * self.n_envs if self.algorithm == "ppo" else self.n_envs
 
     @property
     def trained_timesteps(self) -> int:
@@ -345,7 +382,7 @@ def prepare_out(config: TrainConfig, out: str | Path, resume: bool = False,
 
 def train(config: TrainConfig, out: str | Path, resume: bool = False,
           force: bool = False) -> Path:
-    """Train MaskablePPO per ``config``; the path of the saved ``model.zip``.
+    """Train MaskablePPO (or DQN) per ``config``; the path of the saved ``model.zip``.
 
     ``timesteps`` that are not whole rollouts are rounded up (a warning says so and
     ``training.json`` records both numbers). ``model.zip`` is written only when training
@@ -355,6 +392,10 @@ def train(config: TrainConfig, out: str | Path, resume: bool = False,
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {str(out)!r} exists and is not a folder")
+    if config.algorithm == "dqn" and config.data is None:
+        raise ConfigError("algorithm: dqn trains on a trial collection only (data: DIR or "
+                          "--data DIR): its exploration takes empty slots, which the "
+                          "simulated env would run as trials")
     with run_lock(out):  # a second live run into this folder is refused, naming this PID
         return _train(config, out, resume, force)
 
@@ -384,7 +425,8 @@ def _train(config: TrainConfig, out: Path, resume: bool, force: bool) -> Path:
         try:
             model.learn(total_timesteps=remaining,
                         callback=_callbacks(config, out, eval_callback),
-                        tb_log_name="maskable_ppo", reset_num_timesteps=not resume)
+                        tb_log_name="maskable_ppo" if config.algorithm == "ppo" else "dqn",
+                        reset_num_timesteps=not resume)
         except KeyboardInterrupt:
             _save(model, venv, out / "model_interrupted.zip")
             raise
@@ -454,9 +496,12 @@ def _replay_envs(config: TrainConfig, out: Path, resume: bool = False
     callback = _ReplayValidation(val_env, config.eval_freq // config.n_envs, out / "eval", best)
     return split, venv, callback, run.get("settings", {})
 def _model(config: TrainConfig, venv: Any, out: Path, resume: bool) -> Any:
-    """A new MaskablePPO for ``config``, or (``resume``) the run's saved one on ``venv``."""
+    """A new MaskablePPO (or DQN) for ``config``, or (``resume``) the run's saved one on
+    ``venv``."""
     from sb3_contrib import MaskablePPO
 
+    if config.algorithm == "dqn":
+        return _dqn_model(config, venv, out, resume)
     if resume:  # saved with the env's full space; rolls out on the depth-free view again
         return MaskablePPO.load(str(out / "model.zip"), env=venv, device="cpu",
                                 custom_objects={"observation_space": venv.observation_space},
@@ -487,6 +532,26 @@ def _model(config: TrainConfig, venv: Any, out: Path, resume: bool) -> Any:
         device="cpu",
         verbose=0,
     )
+
+
+def _dqn_model(config: TrainConfig, venv: Any, out: Path, resume: bool) -> Any:
+    """SB3 DQN with the slot-shared masked Q network (``SlotSharedDQNPolicy``)."""
+    from stable_baselines3 import DQN
+
+    if resume:
+        return DQN.load(str(out / "model.zip"), env=venv, device="cpu",
+                        custom_objects={"observation_space": venv.observation_space},
+                        tensorboard_log=str(out / "tb"))
+    dqn = config.dqn
+    return DQN(SlotSharedDQNPolicy, venv, learning_rate=dqn.learning_rate,
+               buffer_size=dqn.buffer_size, learning_starts=dqn.learning_starts,
+               batch_size=dqn.batch_size, train_freq=dqn.train_freq,
+               gradient_steps=dqn.gradient_steps,
+               target_update_interval=dqn.target_update_interval,
+               exploration_fraction=dqn.exploration_fraction,
+               exploration_final_eps=dqn.exploration_final_eps, gamma=dqn.gamma,
+               policy_kwargs={"hidden": dqn.hidden}, tensorboard_log=str(out / "tb"),
+               seed=config.seed, device="cpu", verbose=0)
 
 
 @contextmanager
@@ -556,7 +621,7 @@ class _ReplayValidation(BaseCallback):
 
     def _evaluate(self) -> None:
         with _env_space(self.model, self.training_env):
-            result = replay_success(self.model, self.eval_env)
+            result = replay_success(MaskedPredictor(self.model), self.eval_env)
         self.history["learned"].append({"timesteps": int(self.num_timesteps),
                                         "success_rate": result["success_rate"],
                                         "grasps": result["grasps"]})
