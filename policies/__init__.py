@@ -5,7 +5,7 @@
 - ``descriptor``: the paper's scripted policy (best descriptor pre-grasp above a threshold);
 - ``sphere``, ``cylinder``, ``box``, ``disk``: one strategy alone; ``centroid``: the baseline;
 - ``random``: a uniformly random filled slot (the chance baseline);
-- ``learned``: a MaskablePPO model loaded from ``model`` (a ``.zip`` path, the CLI's
+- ``learned``: a MaskablePPO or DQN model loaded from ``model`` (a ``.zip`` path, the CLI's
   ``--model``; ``model_path=`` is the same argument's older name); without one, the selector
   shipped in ``policies/models/`` (``shipped_model()``), where this checkout has one.
 """

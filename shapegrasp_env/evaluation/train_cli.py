@@ -11,7 +11,8 @@ from shapegrasp_env.config import ConfigError
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        description="Train MaskablePPO over the candidate table (configs/train_*.yaml). Writes "
+        description="Train MaskablePPO (or DQN: algorithm: dqn) over the candidate table "
+        "(configs/train_*.yaml). Writes "
         "OUT/model.zip, OUT/config.yaml (resolved), OUT/split.json (train/eval objects), "
         "OUT/checkpoints/, OUT/eval/ and TensorBoard logs in OUT/tb/ (view them with "
         "`tensorboard --logdir OUT/tb`)."
