@@ -9,8 +9,9 @@ ended from its pre-grasp (``approach_pos_error``). This groups the trials by tha
 the environment (table) touched at the very start of the approach line (the preshaped hand
 already rests on the table at the intermediate pose, so the whole approach is compliant);
 touched later. Per group: trials, outcomes and the held rate; then the held rate by how far
-short of the pre-grasp the palm stopped, per strategy. Exit status 0; 2 with a one-line
-message on bad input.
+short of the pre-grasp the palm stopped, per strategy; and the held rate by the approach's
+direction (its world z component, the ``approach_z`` feature: from above, oblique, from the
+side), per strategy. Exit status 0; 2 with a one-line message on bad input.
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ import numpy as np
 
 START_SHARE = 0.05  # first touch within the first 5 % of the approach time: "at start"
 STOP_BINS_M = (0.0, 0.02, 0.05, 0.08, np.inf)
+APPROACH_BINS = (("from above", -np.inf, -0.9), ("oblique", -0.9, -0.5),
+                 ("from the side", -0.5, 0.5))
 
 
 def approach_stops(data: dict[str, np.ndarray]) -> dict:
@@ -55,6 +58,18 @@ def approach_stops(data: dict[str, np.ndarray]) -> dict:
             rows.append({"from_m": lo, "to_m": None if np.isinf(hi) else hi, "trials": n,
                          "held_rate": float(np.mean(outcome[mask] == "held")) if n else None})
         out["by_stop_distance"][name] = rows
+    if "features" in data and "candidate_features" in data:
+        column = [str(c) for c in data["candidate_features"]].index("approach_z")
+        approach_z = np.asarray(data["features"], dtype=float)[:, column]
+        out["by_approach"] = {}
+        for name in sorted(set(strategy.tolist())):
+            rows = []
+            for label, lo, hi in APPROACH_BINS:
+                mask = (approach_z >= lo) & (approach_z < hi) & (strategy == name)
+                n = int(mask.sum())
+                rows.append({"approach": label, "trials": n, "held_rate":
+                             float(np.mean(outcome[mask] == "held")) if n else None})
+            out["by_approach"][name] = rows
     return out
 
 
@@ -81,6 +96,12 @@ def print_report(result: dict) -> None:
     for name, rows in result["by_stop_distance"].items():
         cells = [f"{_rate(r['held_rate'])} of {r['trials']}" for r in rows]
         print(f"  {name:10s} " + " ".join(f"{c:>16s}" for c in cells))
+    if "by_approach" in result:
+        print("held rate by approach direction (approach_z < -0.9 / -0.9..-0.5 / >= -0.5):")
+        print(f"  {'strategy':10s} " + " ".join(f"{label:>16s}" for label, *_ in APPROACH_BINS))
+        for name, rows in result["by_approach"].items():
+            cells = [f"{_rate(r['held_rate'])} of {r['trials']}" for r in rows]
+            print(f"  {name:10s} " + " ".join(f"{c:>16s}" for c in cells))
 
 
 def main(argv: list[str] | None = None) -> int:

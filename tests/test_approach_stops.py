@@ -31,9 +31,12 @@ def _trials() -> dict[str, np.ndarray]:
             ({"first_touch": "environment", "first_touch_s": 0.4, "approach_pos_error": 0.06},
              False, "slipped", "cylinder"),
             ({}, False, "unreachable", "box")]
+    approach_z = [-1.0, -0.7, -0.95, 0.0, -1.0]  # above, oblique, above, side, above
     return {"diagnosis": np.array([json.dumps(d) for d, *_ in rows]),
             "success": np.array([r[1] for r in rows]), "reason": np.array([r[2] for r in rows]),
-            "strategy": np.array([r[3] for r in rows])}
+            "strategy": np.array([r[3] for r in rows]),
+            "candidate_features": np.array(["valid", "approach_z"]),
+            "features": np.array([[1.0, z] for z in approach_z], np.float32)}
 
 
 def test_trials_are_grouped_by_first_touch_and_stop_distance() -> None:
@@ -49,6 +52,11 @@ def test_trials_are_grouped_by_first_touch_and_stop_distance() -> None:
     assert bins == [(2, 1.0), (0, None), (1, 0.0), (1, 0.0)]  # the unreachable has no distance
     sphere = [(r["trials"], r["held_rate"]) for r in result["by_stop_distance"]["sphere"]]
     assert sphere == [(1, 1.0), (0, None), (0, None), (1, 0.0)]
+    by_approach = {k: [(r["trials"], r["held_rate"]) for r in rows]
+                   for k, rows in result["by_approach"].items()}
+    assert by_approach == {"box": [(2, 0.5), (0, None), (0, None)],
+                           "cylinder": [(0, None), (0, None), (1, 0.0)],
+                           "sphere": [(1, 1.0), (1, 0.0), (0, None)]}
 
 
 def test_a_folder_that_is_no_collection_is_a_one_line_error(tmp_path: Path, capsys) -> None:
