@@ -15,7 +15,7 @@ eval_freq: 4096
 checkpoint_freq: 100000
 dqn:
   learning_rate: 0.0003
-  buffer_size: 100000
+  buffer_size: 100000  # more than the 65,536 transitions: all kept (~0.8 GB resident)
   learning_starts: 2000
   batch_size: 256
   train_freq: 1
