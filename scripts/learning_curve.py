@@ -18,13 +18,17 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from shapegrasp_env.config import ConfigError, replace
 
+if TYPE_CHECKING:
+    from shapegrasp_env.evaluation.training import TrainConfig
 
-def run_curve(config, out: Path, fractions: list[float], seeds: list[int],
+
+def run_curve(config: TrainConfig, out: Path, fractions: list[float], seeds: list[int],
               plateau: int) -> list[dict]:
     """Train every (fraction, seed) and collect its validation figures."""
     from shapegrasp_env.evaluation.training import train
