@@ -124,7 +124,32 @@ class SlotSharedHead(nn.Module):
         return self.critic(self._context(self.embed(table), valid))
 
 
-class SlotSharedPolicy(MaskableActorCriticPolicy):
+def _slot_policy_kwargs(observation_space: spaces.Dict, action_space: spaces.Space,
+                        kwargs: dict[str, Any]) -> dict[str, Any]:
+    """``kwargs`` of an SB3 policy over the table: the action space checked against the slots,
+    the table extractor by default, ``net_arch`` dropped (the slot-shared head replaces it)."""
+    k, _ = table_shape(observation_space)
+    if not isinstance(action_space, spaces.Discrete) or action_space.n != k + 1:
+        raise ValueError(f"action space {action_space} does not fit {k} candidate slots")
+    kwargs.setdefault("features_extractor_class", TableExtractor)
+    kwargs.pop("net_arch", None)
+    return kwargs
+
+
+class _SavesHidden:
+    """Saves the layer width ``hidden`` with a policy's constructor parameters, not
+    ``net_arch`` (mixed in before the SB3 policy class)."""
+
+    hidden: int
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()  # type: ignore[misc]
+        data["hidden"] = self.hidden
+        data.pop("net_arch", None)
+        return data
+
+
+class SlotSharedPolicy(_SavesHidden, MaskableActorCriticPolicy):
     """MaskablePPO policy whose action logits are the slot-shared head's scores.
 
     ``net_arch`` is ignored; ``hidden`` (policy_kwargs) sets the width of every layer.
@@ -132,12 +157,8 @@ class SlotSharedPolicy(MaskableActorCriticPolicy):
 
     def __init__(self, observation_space: spaces.Dict, action_space: spaces.Discrete,
                  lr_schedule: Any, hidden: int = 64, **kwargs: Any) -> None:
-        k, _ = table_shape(observation_space)
-        if not isinstance(action_space, spaces.Discrete) or action_space.n != k + 1:
-            raise ValueError(f"action space {action_space} does not fit {k} candidate slots")
+        kwargs = _slot_policy_kwargs(observation_space, action_space, kwargs)
         self.hidden = int(hidden)
-        kwargs.setdefault("features_extractor_class", TableExtractor)
-        kwargs.pop("net_arch", None)
         super().__init__(observation_space, action_space, lr_schedule, net_arch=[], **kwargs)
 
     def _build_mlp_extractor(self) -> None:
@@ -155,12 +176,6 @@ class SlotSharedPolicy(MaskableActorCriticPolicy):
             self.value_net.apply(partial(self.init_weights, gain=1.0))
         self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1),
                                               **self.optimizer_kwargs)
-
-    def _get_constructor_parameters(self) -> dict[str, Any]:
-        data = super()._get_constructor_parameters()
-        data["hidden"] = self.hidden
-        data.pop("net_arch", None)
-        return data
 
 
 class SlotSharedQ(nn.Module):
@@ -188,7 +203,7 @@ class SlotSharedQNetwork(QNetwork):
         self.q_net = SlotSharedQ(k, f, hidden, self.activation_fn)
 
 
-class SlotSharedDQNPolicy(DQNPolicy):
+class SlotSharedDQNPolicy(_SavesHidden, DQNPolicy):
     """DQN policy over the candidate table: every slot's Q-value from the same small MLP.
 
     The mask is read from the observation, so plain ``DQN.load(path).predict(obs,
@@ -199,20 +214,10 @@ class SlotSharedDQNPolicy(DQNPolicy):
 
     def __init__(self, observation_space: spaces.Dict, action_space: spaces.Discrete,
                  lr_schedule: Any, hidden: int = 64, **kwargs: Any) -> None:
-        k, _ = table_shape(observation_space)
-        if not isinstance(action_space, spaces.Discrete) or action_space.n != k + 1:
-            raise ValueError(f"action space {action_space} does not fit {k} candidate slots")
+        kwargs = _slot_policy_kwargs(observation_space, action_space, kwargs)
         self.hidden = int(hidden)
-        kwargs.setdefault("features_extractor_class", TableExtractor)
-        kwargs.pop("net_arch", None)
         super().__init__(observation_space, action_space, lr_schedule, net_arch=[], **kwargs)
 
     def make_q_net(self) -> QNetwork:
         net_args = self._update_features_extractor(self.net_args, features_extractor=None)
         return SlotSharedQNetwork(**net_args, hidden=self.hidden).to(self.device)
-
-    def _get_constructor_parameters(self) -> dict[str, Any]:
-        data = super()._get_constructor_parameters()
-        data["hidden"] = self.hidden
-        data.pop("net_arch", None)
-        return data
