@@ -3,21 +3,15 @@ the table and by how far short of the pre-grasp the palm stopped."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
 import numpy as np
-
-ROOT = Path(__file__).resolve().parents[1]
+from script_module import load_script
 
 
 def _module():
-    spec = importlib.util.spec_from_file_location("approach_stops",
-                                                  ROOT / "scripts" / "approach_stops.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("approach_stops")
 
 
 def _trials() -> dict[str, np.ndarray]:

@@ -4,23 +4,16 @@ choices, and reproduce_paper.py's closing results tables."""
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from script_module import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "evaluation_results" / "reproduce"
-
-
-def _script(name: str):
-    spec = importlib.util.spec_from_file_location(f"script_{name}", ROOT / "scripts" / name)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 class _Parsed(Exception):
@@ -59,9 +52,9 @@ def _mains():
         "benchmark.py": bench_main,
         "reproduce_paper.py": reproduce_main,
         "perceive.py": perceive_main,
-        "view_scene.py": _script("view_scene.py").main,
-        "figure_episode.py": _script("figure_episode.py").main,
-        "perception_equivalence.py": _script("perception_equivalence.py").main,
+        "view_scene.py": load_script("view_scene.py").main,
+        "figure_episode.py": load_script("figure_episode.py").main,
+        "perception_equivalence.py": load_script("perception_equivalence.py").main,
     }
 
 
@@ -84,7 +77,7 @@ def test_figure_episode_unknown_object_is_one_line_listing_the_objects(tmp_path)
 
 
 def test_figure_episode_writes_under_runs_by_default_not_docs(monkeypatch):
-    parser = _parser_of(_script("figure_episode.py").main, monkeypatch)
+    parser = _parser_of(load_script("figure_episode.py").main, monkeypatch)
     out = next(a for a in parser._actions if "--out" in a.option_strings)
     assert out.default is None and "runs/figures/" in out.help
 

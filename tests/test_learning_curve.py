@@ -3,7 +3,6 @@ the shares' objects nested, the validation episodes the same for every point."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
@@ -12,17 +11,14 @@ import yaml
 
 pytest.importorskip("sb3_contrib")
 
+from script_module import load_script  # noqa: E402
 from synthetic_collection import write_collection  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def _module():
-    spec = importlib.util.spec_from_file_location("learning_curve",
-                                                  ROOT / "scripts" / "learning_curve.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("learning_curve")
 
 
 def test_curve_points_train_on_growing_object_sets_against_one_validation(tmp_path) -> None:

@@ -1,21 +1,18 @@
 """The output-equivalence check for perception speed work (scripts/perception_equivalence.py)."""
 
-import importlib.util
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
+from script_module import load_script
 
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "perception_equivalence.py"
 
 
 @pytest.fixture(scope="module")
 def equivalence():
-    spec = importlib.util.spec_from_file_location("perception_equivalence", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script(SCRIPT.name)
 
 
 @pytest.fixture(scope="module")

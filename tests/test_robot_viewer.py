@@ -34,14 +34,9 @@ def test_snapshot_writes_the_scene_as_png(tmp_path, no_gl_context):
 
 
 def _view_scene_main():
-    import importlib.util
-    from pathlib import Path
+    from script_module import load_script
 
-    path = Path(__file__).resolve().parents[1] / "scripts" / "view_scene.py"
-    spec = importlib.util.spec_from_file_location("view_scene_script", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.main
+    return load_script("view_scene").main
 
 
 @pytest.mark.parametrize("argv, listed", [

@@ -75,20 +75,39 @@ def test_the_extractor_ignores_depth() -> None:
     assert extractor.features_dim == K * F + K + 1
 
 
-@pytest.fixture(scope="module")
-def trained(tmp_path_factory) -> tuple[Path, Path]:
-    """A short replay training run on the synthetic collection (success iff inlier_ratio > 0.5,
-    the descriptor score independent of it)."""
-    root = tmp_path_factory.mktemp("replay")
+def _train_on_synthetic(root: Path, preset: str, top: dict, section: str,
+                        algorithm: dict) -> tuple[Path, Path]:
+    """``train.py`` with ``configs/PRESET`` shortened by the overrides (``top`` keys, and
+    ``algorithm`` in its ``section``) on the synthetic collection: (run folder, data)."""
     data = write_collection(root / "data", n_episodes=240, n_objects=12, seed=0)
-    config = yaml.safe_load((ROOT / "configs" / "train_replay.yaml").read_text())
-    config.update(data=str(data), timesteps=1536, n_envs=2, eval_freq=512, checkpoint_freq=1536)
-    config["ppo"].update(n_steps=128, batch_size=64)
+    config = yaml.safe_load((ROOT / "configs" / preset).read_text())
+    config.update(data=str(data), **top)
+    config[section].update(algorithm)
     path = root / "config.yaml"
     path.write_text(yaml.safe_dump(config))
     out = root / "run"
     assert train_main(["--config", str(path), "--out", str(out)]) == 0
     return out, data
+
+
+def _run_fresh(script: str, cwd: Path) -> str:
+    """``script`` in a fresh Python process (nothing of this one imported); its stdout, which
+    starts with the loaded policy's module."""
+    result = subprocess.run([sys.executable, "-c", script], cwd=cwd, capture_output=True,
+                            text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.startswith("policies.slot_network ")
+    return result.stdout
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory) -> tuple[Path, Path]:
+    """A short replay training run on the synthetic collection (success iff inlier_ratio > 0.5,
+    the descriptor score independent of it)."""
+    return _train_on_synthetic(
+        tmp_path_factory.mktemp("replay"), "train_replay.yaml",
+        dict(timesteps=1536, n_envs=2, eval_freq=512, checkpoint_freq=1536),
+        "ppo", dict(n_steps=128, batch_size=64))
 
 
 def test_replay_training_learns_to_pick_the_slot_that_held(trained) -> None:
@@ -125,10 +144,7 @@ def test_plain_sb3_contrib_loads_the_model_in_a_fresh_process(trained, tmp_path)
         "assert mask[int(action)]\n"
         "print(type(model.policy).__module__, int(action))\n"
     )
-    result = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,
-                            text=True, timeout=300)
-    assert result.returncode == 0, result.stderr[-2000:]
-    assert result.stdout.startswith("policies.slot_network ")
+    _run_fresh(script, tmp_path)
 
 
 def test_dqn_q_values_of_ruled_out_actions_are_constant_and_lowest() -> None:
@@ -149,18 +165,11 @@ def test_dqn_q_values_of_ruled_out_actions_are_constant_and_lowest() -> None:
 @pytest.fixture(scope="module")
 def trained_dqn(tmp_path_factory) -> tuple[Path, Path]:
     """The DQN preset, shortened, on the same synthetic collection as ``trained``."""
-    root = tmp_path_factory.mktemp("replay_dqn")
-    data = write_collection(root / "data", n_episodes=240, n_objects=12, seed=0)
-    config = yaml.safe_load((ROOT / "configs" / "train_replay_dqn.yaml").read_text())
-    config.update(data=str(data), timesteps=3072, n_envs=4, eval_freq=1024,
-                  checkpoint_freq=3072)
-    config["dqn"].update(learning_starts=256, target_update_interval=256, buffer_size=4096,
-                         batch_size=64, exploration_fraction=0.2)
-    path = root / "config.yaml"
-    path.write_text(yaml.safe_dump(config))
-    out = root / "run"
-    assert train_main(["--config", str(path), "--out", str(out)]) == 0
-    return out, data
+    return _train_on_synthetic(
+        tmp_path_factory.mktemp("replay_dqn"), "train_replay_dqn.yaml",
+        dict(timesteps=3072, n_envs=4, eval_freq=1024, checkpoint_freq=3072),
+        "dqn", dict(learning_starts=256, target_update_interval=256, buffer_size=4096,
+                    batch_size=64, exploration_fraction=0.2))
 
 
 def test_dqn_replay_training_learns_to_pick_the_slot_that_held(trained_dqn) -> None:
@@ -200,7 +209,4 @@ def test_plain_sb3_dqn_loads_and_never_picks_an_empty_slot(trained_dqn, tmp_path
         "assert int(same) == int(action)\n"
         "print(type(model.policy).__module__, int(action))\n"
     )
-    result = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,
-                            text=True, timeout=300)
-    assert result.returncode == 0, result.stderr[-2000:]
-    assert result.stdout.startswith("policies.slot_network ")
+    _run_fresh(script, tmp_path)

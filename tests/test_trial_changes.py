@@ -2,19 +2,16 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import numpy as np
 import pytest
+from script_module import load_script
 from synthetic_collection import write_collection
 
 from shapegrasp_env.evaluation import collection
 
-_SPEC = importlib.util.spec_from_file_location(
-    "trial_changes", Path(__file__).resolve().parents[1] / "scripts" / "trial_changes.py")
-trial_changes = importlib.util.module_from_spec(_SPEC)
-_SPEC.loader.exec_module(trial_changes)
+trial_changes = load_script("trial_changes")
 
 
 def _edit_shard(folder: Path, index: int, **changes) -> None:
