@@ -12,7 +12,12 @@ from shapegrasp_env.perception.synthetic import (
     several_objects_scene,
 )
 
-pytestmark = pytest.mark.skipif(not jit.AVAILABLE, reason="numba is not installed")
+
+@pytest.fixture(autouse=True)
+def _numba_installed() -> None:
+    """numba comes with the dev extra the test command installs: without it every comparison
+    below would hold trivially (numpy against numpy), so its absence fails them."""
+    assert jit.AVAILABLE, "numba is not installed: pip install -e '.[dev]' (or '.[fast]')"
 
 
 @pytest.fixture(params=[(160, 120, 0.7, 30), (320, 240, 0.9, 250)], ids=["160", "320"])

@@ -436,8 +436,8 @@ def test_compiled_kernels_give_the_numpy_frames() -> None:
     (ideal depth, cosines and noisy depth, same seed), on a scene with every kind of pixel."""
     from shapegrasp_env.sim import sensor_jit
 
-    if not sensor_jit.AVAILABLE:
-        pytest.skip("numba is not installed (the 'fast' extra)")
+    # numba comes with the dev extra the test command installs: missing, the install is broken
+    assert sensor_jit.AVAILABLE, "numba is not installed: pip install -e '.[dev]' (or '.[fast]')"
     box = obj("box", GeomSpec("box", (0.05, 0.07, 0.03)))
     ball = obj("ball", GeomSpec("sphere", (0.04,)))
     v, f = _sphere_mesh(300)
