@@ -151,6 +151,7 @@ class LearnedPolicy(Policy):
     def __init__(self, layout: SlotLayout, model: Any) -> None:
         super().__init__(layout)
         self.model = model
+        self._predictor = MaskedPredictor(model)
 
     @classmethod
     def load(cls, env: gym.Env, path: str | Path, device: str = "cpu") -> LearnedPolicy:
@@ -178,7 +179,7 @@ class LearnedPolicy(Policy):
         action_masks: np.ndarray | None = None,
     ) -> tuple[np.ndarray, Any]:
         # the keys the model was saved with (older models: the table and the mask only)
-        action, state = MaskedPredictor(self.model).predict(
+        action, state = self._predictor.predict(
             observation, state=state, episode_start=episode_start,
             deterministic=deterministic, action_masks=action_masks)
         return np.asarray(action, dtype=np.int64), state
