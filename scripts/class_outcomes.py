@@ -1,0 +1,131 @@
+#!/usr/bin/env python
+"""Which generated objects the candidates fail on: ``python scripts/class_outcomes.py DIR
+[--json FILE] [--min-trials N]`` on a trial collection (``scripts/collect.py`` or
+``scripts/probe.py``) of generated objects.
+
+Every generated object's name says its seed and index (``gen{seed}_{index}_...``), so the
+object is rebuilt by the generator (``sim.generator.generate_object``) for its class, shape,
+material and mass. The recorded trials (every filled slot, from the restored state) are then
+grouped by class and shape, per strategy, and by the object's mass: the held rate and the
+most common failures of each group. What fails on every strategy is a physics or perception
+problem of that shape, not a selection problem. Objects that are not generated are counted
+as ``other``. Exit status 0; 2 with a one-line message on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from collections import Counter
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+_GENERATED = re.compile(r"^gen(\d+)_(\d{4})_")
+MASS_BINS_KG = (0.0, 0.03, 0.1, 0.3, np.inf)
+
+
+@lru_cache(maxsize=None)
+def object_facts(name: str) -> tuple[str, str, float | None]:
+    """(class, shape, mass in kg) of a generated object's name; ("other", name, None) else."""
+    from shapegrasp_env.sim.generator import CLASS_MATERIALS, generate_object
+
+    match = _GENERATED.match(name)
+    if match is None:
+        return "other", name, None
+    spec = generate_object(int(match.group(1)), int(match.group(2)))
+    if spec.name != name:
+        raise ValueError(f"{name!r} is not what the generator builds for its seed and index "
+                         f"({spec.name!r}): another generator version")
+    cls = spec.category.removeprefix("generated_")
+    shape = name[match.end() + len(cls) + 1:]
+    for material in CLASS_MATERIALS.get(cls, ()):
+        shape = shape.removesuffix(f"_{material}")
+    return cls, shape, float(spec.mass)
+
+
+def _group(outcome: np.ndarray, mask: np.ndarray) -> dict:
+    n = int(mask.sum())
+    failures = Counter(o for o in outcome[mask].tolist() if o != "held")
+    return {"trials": n, "held_rate": float(np.mean(outcome[mask] == "held")) if n else None,
+            "failures": dict(failures.most_common(3))}
+
+
+def class_outcomes(data: dict[str, np.ndarray], min_trials: int = 20) -> dict:
+    """The grouping of the module docstring as a JSON-ready dict (groups with fewer than
+    ``min_trials`` trials are left out of ``by_shape``)."""
+    objects = np.asarray(data["object"]).astype(str)
+    facts = [object_facts(name) for name in objects]
+    cls = np.array([f[0] for f in facts])
+    shape = np.array([f"{f[0]} {f[1]}" if f[0] != "other" else "other" for f in facts])
+    mass = np.array([np.nan if f[2] is None else f[2] for f in facts])
+    outcome = np.where(np.asarray(data["success"], bool), "held",
+                       np.asarray(data["reason"]).astype(str))
+    strategy = np.asarray(data["strategy"]).astype(str)
+    strategies = sorted(set(strategy.tolist()))
+    out: dict = {"trials": int(len(outcome)), "strategies": strategies, "by_class": {},
+                 "by_shape": {}, "by_mass": []}
+    def per_strategy(members: np.ndarray) -> dict:
+        return {s: _group(outcome, members & (True if s == "all" else strategy == s))
+                for s in ["all", *strategies]}
+
+    for name in sorted(set(cls.tolist())):
+        out["by_class"][name] = per_strategy(cls == name)
+    for name in sorted(set(shape.tolist())):
+        row = per_strategy(shape == name)
+        if row["all"]["trials"] >= min_trials:
+            out["by_shape"][name] = row
+    descriptor = strategy != "centroid"
+    for lo, hi in zip(MASS_BINS_KG[:-1], MASS_BINS_KG[1:], strict=True):
+        group = _group(outcome, descriptor & (mass >= lo) & (mass < hi))
+        out["by_mass"].append({"from_kg": lo, "to_kg": None if np.isinf(hi) else hi, **group})
+    return out
+
+
+def _cell(group: dict) -> str:
+    if not group["trials"]:
+        return "-"
+    return f"{group['held_rate']:.0%} of {group['trials']}"
+
+
+def print_report(result: dict) -> None:
+    strategies = ["all", *result["strategies"]]
+    print(f"{result['trials']} trials; held rate (of trials) per strategy")
+    for title, table in (("class", result["by_class"]), ("shape", result["by_shape"])):
+        print(f"  {title:26s} " + " ".join(f"{s:>12s}" for s in strategies))
+        for name, row in table.items():
+            print(f"  {name:26s} " + " ".join(f"{_cell(row[s]):>12s}" for s in strategies))
+    print("descriptor strategies (no centroid) by object mass:")
+    for row in result["by_mass"]:
+        hi = "" if row["to_kg"] is None else f"{1000 * row['to_kg']:.0f}"
+        top = ", ".join(f"{k} {v}" for k, v in row["failures"].items())
+        print(f"  {1000 * row['from_kg']:.0f}-{hi} g: {_cell(row)} ({top})")
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("data", help="trial collection folder (scripts/collect.py or probe.py)")
+    p.add_argument("--json", help="also write the result to this JSON file")
+    p.add_argument("--min-trials", type=int, default=20,
+                   help="shapes with fewer trials are left out of the shape table (default 20)")
+    args = p.parse_args(argv)
+    from shapegrasp_env.evaluation.collection import load_collection
+
+    try:
+        if args.min_trials < 0:
+            raise ValueError(f"--min-trials must be >= 0, got {args.min_trials}")
+        result = class_outcomes(load_collection(args.data), args.min_trials)
+    except (ValueError, FileNotFoundError, KeyError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print_report(result)
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
