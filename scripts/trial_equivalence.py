@@ -6,7 +6,7 @@
     python scripts/trial_equivalence.py record --out runs/trialset --scenario table \\
         --procedural 40 --episodes 20 --seed 0
     # 2. run every trial of the set (the same code twice must agree bit for bit; a coarser
-    #    schedule: --timestep / --control-hz)
+    #    schedule: --timestep / --control-hz; another trial protocol: --trial KEY=VALUE)
     python scripts/trial_equivalence.py run --set runs/trialset --out runs/ref.npz
     python scripts/trial_equivalence.py run --set runs/trialset --out runs/fast.npz \\
         --timestep 0.004 --control-hz 50
@@ -29,12 +29,13 @@ import json
 import sys
 import time
 from collections import Counter
-from dataclasses import replace
+from dataclasses import fields, replace
 from pathlib import Path
 
 import gymnasium as gym
 import mujoco
 import numpy as np
+import yaml
 
 import shapegrasp_env  # noqa: F401  (registers the env ids)
 from shapegrasp_env.sim.arm import ArmConfig
@@ -114,6 +115,7 @@ def run(args: argparse.Namespace) -> dict:
     if args.limit:
         cases = cases[: args.limit]
     states = np.load(root / "states.npz")
+    overrides = trial_overrides(args.trial or [])
     arm = ArmConfig() if args.control_hz is None else ArmConfig(control_hz=args.control_hz)
     scene_cfg = SceneConfig() if args.timestep is None else SceneConfig(timestep=args.timestep)
     models: dict[str, mujoco.MjModel] = {}
@@ -130,6 +132,7 @@ def run(args: argparse.Namespace) -> dict:
         config = TrialConfig(hold_s=case["hold_s"], lift_height=case["lift_height"], arm=arm)
         if args.check_hz is not None:
             config = replace(config, check_hz=args.check_hz)
+        config = replace(config, **overrides)
         pose = np.array(case["pose"])
         pose[:3, 3] += args.shift_mm * 1e-3 * pose[:3, 2]  # along the approach (hand z)
         c0 = time.process_time()
@@ -154,6 +157,29 @@ def run(args: argparse.Namespace) -> dict:
     return {"trials": len(cases), "outcomes": dict(Counter(rows["outcome"])),
             "sim_s": sim, "cpu_s": cpu, "cpu_realtime_factor": sim / cpu if cpu else None,
             "out": args.out}
+
+
+def trial_overrides(items: list[str]) -> dict:
+    """``KEY=VALUE`` strings (``--trial``) as ``TrialConfig`` fields, each value read as YAML
+    (``false``, ``1.0``, ``stop``); ValueError naming an unknown key or a bad value."""
+    known = {f.name for f in fields(TrialConfig)} - {"arm", "record"}
+    out = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or key not in known:
+            raise ValueError(f"--trial {item!r}: expected KEY=VALUE with KEY one of "
+                             f"{', '.join(sorted(known))}")
+        value = yaml.safe_load(text)
+        default = getattr(TrialConfig(), key)
+        number = isinstance(default, int | float) and not isinstance(default, bool)
+        if (isinstance(value, bool) != isinstance(default, bool)
+                or (number and not isinstance(value, int | float))
+                or (isinstance(default, str) and not isinstance(value, str))):
+            raise ValueError(f"--trial {item!r}: {key} takes a {type(default).__name__} "
+                             f"like {default!r}")
+        out[key] = value
+    replace(TrialConfig(), **out)  # the config's own checks name a value out of range
+    return out
 
 
 # ------------------------------------------------------------------------------ compare
@@ -230,6 +256,9 @@ def main(argv: list[str] | None = None) -> int:
     rn.add_argument("--keys", help="only these cases (comma list of keys)")
     rn.add_argument("--shift-mm", type=float, default=0.0,
                     help="move each pre-grasp this far along its approach (sensitivity)")
+    rn.add_argument("--trial", action="append", metavar="KEY=VALUE",
+                    help="a TrialConfig field for every trial (repeatable), e.g. "
+                         "--trial guarded=false --trial approach_s=1.0")
     cmp_ = sub.add_parser("compare", help="outcome agreement of two runs")
     cmp_.add_argument("a")
     cmp_.add_argument("b")
