@@ -19,7 +19,7 @@ import json
 import re
 import sys
 from collections import Counter
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +28,7 @@ _GENERATED = re.compile(r"^gen(\d+)_(\d{4})_")
 MASS_BINS_KG = (0.0, 0.03, 0.1, 0.3, np.inf)
 
 
-@lru_cache(maxsize=None)
+@cache
 def object_facts(name: str) -> tuple[str, str, float | None]:
     """(class, shape, mass in kg) of a generated object's name; ("other", name, None) else."""
     from shapegrasp_env.sim.generator import CLASS_MATERIALS, generate_object
