@@ -169,7 +169,10 @@ def trial_overrides(items: list[str]) -> dict:
         if not sep or key not in known:
             raise ValueError(f"--trial {item!r}: expected KEY=VALUE with KEY one of "
                              f"{', '.join(sorted(known))}")
-        value = yaml.safe_load(text)
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ValueError(f"--trial {item!r}: {text!r} is not a YAML value") from None
         default = getattr(TrialConfig(), key)
         number = isinstance(default, int | float) and not isinstance(default, bool)
         if (isinstance(value, bool) != isinstance(default, bool)

@@ -47,7 +47,8 @@ def test_a_replay_is_bitwise_the_same_and_another_protocol_changes_the_trial(
 
 def test_bad_trial_overrides_are_one_line_errors(trial_set: Path, tmp_path: Path,
                                                  capsys) -> None:
-    for bad in ("nope=1", "approach_s=abc", "guarded=1", "approach_s=-1", "guard_on=table"):
+    for bad in ("nope=1", "approach_s=abc", "guarded=1", "approach_s=-1", "guard_on=table",
+                "approach_s=[1"):
         code = _module().main(["run", "--set", str(trial_set), "--out",
                                str(tmp_path / "x.npz"), "--trial", bad])
         err = capsys.readouterr().err
