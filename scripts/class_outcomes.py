@@ -68,6 +68,7 @@ def class_outcomes(data: dict[str, np.ndarray], min_trials: int = 20) -> dict:
     strategies = sorted(set(strategy.tolist()))
     out: dict = {"trials": int(len(outcome)), "strategies": strategies, "by_class": {},
                  "by_shape": {}, "by_mass": []}
+
     def per_strategy(members: np.ndarray) -> dict:
         return {s: _group(outcome, members & (True if s == "all" else strategy == s))
                 for s in ["all", *strategies]}
