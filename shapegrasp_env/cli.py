@@ -36,11 +36,10 @@ def bench_main(argv: Sequence[str] | None = None) -> int:
         module.add_arguments(p)
     args = parser.parse_args(argv)
     module = importlib.import_module(f"shapegrasp_env.benchmarks.{args.benchmark}")
-    from shapegrasp_env.config import ConfigError
-
     try:
         result = module.run(args)
-    except ConfigError as exc:  # a bad --config preset: one line, no traceback
+    except (ValueError, FileNotFoundError) as exc:  # ConfigError is a ValueError
+        # a bad --config preset or argument (--width 10, --repeats 0): one line, no traceback
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if args.json:

@@ -214,6 +214,19 @@ def test_bench_cli_reports_a_broken_preset_in_one_line(tmp_path: Path, capsys) -
     assert err.startswith("error: ") and f"{bad}:2:" in err and len(err.splitlines()) == 1
 
 
+def test_bench_cli_reports_a_bad_argument_in_one_line(capsys) -> None:
+    from shapegrasp_env.cli import bench_main
+
+    assert bench_main(["perception", "--width", "10"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "error: image too small: 10x240"
+    for argv, start in ((["env", "--episodes", "0"], "error: need --workers >= 1"),
+                        (["trial", "--repeats", "0"], "error: --repeats must be >= 1")):
+        assert bench_main(argv) == 2, argv
+        err = capsys.readouterr().err.strip()
+        assert err.startswith(start) and len(err.splitlines()) == 1, err
+
+
 # -------------------------------------------------------- every preset is read by something
 PRESET_READERS = {
     "perception.yaml": PerceptionConfig,  # perceive.py --config, PerceptionPipeline(config)

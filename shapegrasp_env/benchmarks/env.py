@@ -59,7 +59,8 @@ def run_episodes(scenario: str, fast: bool, seeds: list[int]) -> tuple[int, floa
 
 def run(args: argparse.Namespace) -> dict:
     if args.workers < 1 or args.episodes < args.workers:
-        raise SystemExit("need --workers >= 1 and --episodes >= --workers")
+        raise ValueError(f"need --workers >= 1 and --episodes >= --workers, got "
+                         f"{args.workers} and {args.episodes}")
     per_worker = args.episodes // args.workers
     jobs = [
         (
