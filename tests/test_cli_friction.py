@@ -55,12 +55,13 @@ def _mains():
         "view_scene.py": load_script("view_scene.py").main,
         "figure_episode.py": load_script("figure_episode.py").main,
         "perception_equivalence.py": load_script("perception_equivalence.py").main,
+        "trial_equivalence.py": load_script("trial_equivalence.py").main,
     }
 
 
 @pytest.mark.parametrize("script", ["benchmark.py", "reproduce_paper.py", "perceive.py",
                                     "view_scene.py", "figure_episode.py",
-                                    "perception_equivalence.py"])
+                                    "perception_equivalence.py", "trial_equivalence.py"])
 def test_every_option_has_help_text(script, monkeypatch):
     parser = _parser_of(_mains()[script], monkeypatch)
     assert _options_without_help(parser) == []
