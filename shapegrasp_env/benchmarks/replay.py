@@ -47,7 +47,8 @@ def _vectorized(vec, steps: int, rng: np.random.Generator) -> float:
 
 def run(args: argparse.Namespace) -> dict:
     if args.steps < 1 or args.n_envs < 1:
-        raise ValueError(f"need --steps >= 1 and --n-envs >= 1, got {args.steps} and {args.n_envs}")
+        raise ValueError(f"need --steps >= 1 and --n-envs >= 1, got {args.steps} and "
+                         f"{args.n_envs}")
     from shapegrasp_env.envs.replay import ReplayEnv
     from shapegrasp_env.evaluation.collection import load_collection
     from shapegrasp_env.evaluation.replay_vec_env import ReplayVecEnv
