@@ -8,8 +8,9 @@ object is rebuilt by the generator (``sim.generator.generate_object``) for its c
 material and mass. The recorded trials (every filled slot, from the restored state) are then
 grouped by class and shape, per strategy, and by the object's mass: the held rate and the
 most common failures of each group. What fails on every strategy is a physics or perception
-problem of that shape, not a selection problem. Objects that are not generated are counted
-as ``other``. Exit status 0; 2 with a one-line message on bad input.
+problem of that shape, not a selection problem. Objects that are not generated (named ones,
+meshes of ``--objects-dir``) are the class ``other``, and each is its own row of the shape
+table. Exit status 0; 2 with a one-line message on bad input.
 """
 
 from __future__ import annotations
@@ -30,12 +31,15 @@ MASS_BINS_KG = (0.0, 0.03, 0.1, 0.3, np.inf)
 
 @cache
 def object_facts(name: str) -> tuple[str, str, float | None]:
-    """(class, shape, mass in kg) of a generated object's name; ("other", name, None) else."""
+    """(class, shape, mass in kg) of a generated object's name; ("other", name, mass) for a
+    named object and ("other", name, None) for any other (a mesh folder's)."""
     from shapegrasp_env.sim.generator import CLASS_MATERIALS, generate_object
+    from shapegrasp_env.sim.objects import named_objects
 
     match = _GENERATED.match(name)
     if match is None:
-        return "other", name, None
+        named = named_objects().get(name)
+        return "other", name, None if named is None else float(named.mass)
     spec = generate_object(int(match.group(1)), int(match.group(2)))
     if spec.name != name:
         raise ValueError(f"{name!r} is not what the generator builds for its seed and index "
@@ -60,7 +64,8 @@ def class_outcomes(data: dict[str, np.ndarray], min_trials: int = 20) -> dict:
     objects = np.asarray(data["object"]).astype(str)
     facts = [object_facts(name) for name in objects]
     cls = np.array([f[0] for f in facts])
-    shape = np.array([f"{f[0]} {f[1]}" if f[0] != "other" else "other" for f in facts])
+    # generated objects by class and shape; any other object (named, a mesh folder) by name
+    shape = np.array([f"{f[0]} {f[1]}" if f[0] != "other" else f[1] for f in facts])
     mass = np.array([np.nan if f[2] is None else f[2] for f in facts])
     outcome = np.where(np.asarray(data["success"], bool), "held",
                        np.asarray(data["reason"]).astype(str))
