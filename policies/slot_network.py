@@ -124,23 +124,24 @@ class SlotSharedHead(nn.Module):
         return self.critic(self._context(self.embed(table), valid))
 
 
-def _slot_policy_kwargs(observation_space: spaces.Dict, action_space: spaces.Space,
-                        kwargs: dict[str, Any]) -> dict[str, Any]:
-    """``kwargs`` of an SB3 policy over the table: the action space checked against the slots,
-    the table extractor by default, ``net_arch`` dropped (the slot-shared head replaces it)."""
-    k, _ = table_shape(observation_space)
-    if not isinstance(action_space, spaces.Discrete) or action_space.n != k + 1:
-        raise ValueError(f"action space {action_space} does not fit {k} candidate slots")
-    kwargs.setdefault("features_extractor_class", TableExtractor)
-    kwargs.pop("net_arch", None)
-    return kwargs
-
-
-class _SavesHidden:
-    """Saves the layer width ``hidden`` with a policy's constructor parameters, not
-    ``net_arch`` (mixed in before the SB3 policy class)."""
+class _SlotTablePolicy:
+    """What the PPO and DQN policies over the table share (mixed in before the SB3 policy
+    class): the action space checked against the slots, the table extractor by default,
+    ``net_arch`` replaced by the slot-shared head of width ``hidden``, and ``hidden`` saved
+    with the constructor parameters instead of ``net_arch``."""
 
     hidden: int
+
+    def __init__(self, observation_space: spaces.Dict, action_space: spaces.Discrete,
+                 lr_schedule: Any, hidden: int = 64, **kwargs: Any) -> None:
+        k, _ = table_shape(observation_space)
+        if not isinstance(action_space, spaces.Discrete) or action_space.n != k + 1:
+            raise ValueError(f"action space {action_space} does not fit {k} candidate slots")
+        kwargs.setdefault("features_extractor_class", TableExtractor)
+        kwargs.pop("net_arch", None)
+        self.hidden = int(hidden)
+        super().__init__(observation_space, action_space, lr_schedule,  # type: ignore[call-arg]
+                         net_arch=[], **kwargs)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()  # type: ignore[misc]
@@ -149,17 +150,11 @@ class _SavesHidden:
         return data
 
 
-class SlotSharedPolicy(_SavesHidden, MaskableActorCriticPolicy):
+class SlotSharedPolicy(_SlotTablePolicy, MaskableActorCriticPolicy):
     """MaskablePPO policy whose action logits are the slot-shared head's scores.
 
     ``net_arch`` is ignored; ``hidden`` (policy_kwargs) sets the width of every layer.
     """
-
-    def __init__(self, observation_space: spaces.Dict, action_space: spaces.Discrete,
-                 lr_schedule: Any, hidden: int = 64, **kwargs: Any) -> None:
-        kwargs = _slot_policy_kwargs(observation_space, action_space, kwargs)
-        self.hidden = int(hidden)
-        super().__init__(observation_space, action_space, lr_schedule, net_arch=[], **kwargs)
 
     def _build_mlp_extractor(self) -> None:
         k, f = table_shape(self.observation_space)
@@ -203,7 +198,7 @@ class SlotSharedQNetwork(QNetwork):
         self.q_net = SlotSharedQ(k, f, hidden, self.activation_fn)
 
 
-class SlotSharedDQNPolicy(_SavesHidden, DQNPolicy):
+class SlotSharedDQNPolicy(_SlotTablePolicy, DQNPolicy):
     """DQN policy over the candidate table: every slot's Q-value from the same small MLP.
 
     The mask is read from the observation, so plain ``DQN.load(path).predict(obs,
@@ -211,12 +206,6 @@ class SlotSharedDQNPolicy(_SavesHidden, DQNPolicy):
     epsilon-greedy random actions, which may). ``net_arch`` is ignored; ``hidden`` sets the
     width of every layer.
     """
-
-    def __init__(self, observation_space: spaces.Dict, action_space: spaces.Discrete,
-                 lr_schedule: Any, hidden: int = 64, **kwargs: Any) -> None:
-        kwargs = _slot_policy_kwargs(observation_space, action_space, kwargs)
-        self.hidden = int(hidden)
-        super().__init__(observation_space, action_space, lr_schedule, net_arch=[], **kwargs)
 
     def make_q_net(self) -> QNetwork:
         net_args = self._update_features_extractor(self.net_args, features_extractor=None)
