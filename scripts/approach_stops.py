@@ -20,7 +20,6 @@ import argparse
 import json
 import sys
 from collections import Counter
-from pathlib import Path
 
 import numpy as np
 
@@ -104,25 +103,19 @@ def print_report(result: dict) -> None:
             print(f"  {name:10s} " + " ".join(f"{c:>16s}" for c in cells))
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("data", help="trial collection folder (scripts/collect.py or probe.py)")
-    p.add_argument("--json", help="also write the result to this JSON file")
-    args = p.parse_args(argv)
+def _analyse(args: argparse.Namespace) -> dict:
     from shapegrasp_env.evaluation.collection import load_collection
 
-    try:
-        data = load_collection(args.data)
-        if "diagnosis" not in data:
-            raise ValueError(f"{args.data}: the collection has no trial diagnoses")
-        result = approach_stops(data)
-    except (ValueError, FileNotFoundError, KeyError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    print_report(result)
-    if args.json:
-        Path(args.json).write_text(json.dumps(result, indent=1))
-    return 0
+    data = load_collection(args.data)
+    if "diagnosis" not in data:
+        raise ValueError(f"{args.data}: the collection has no trial diagnoses")
+    return approach_stops(data)
+
+
+def main(argv: list[str] | None = None) -> int:
+    from shapegrasp_env.evaluation.collection_report import report_main
+
+    return report_main(argv, __doc__.split("\n\n")[0], _analyse, print_report)
 
 
 if __name__ == "__main__":

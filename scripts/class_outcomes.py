@@ -16,12 +16,10 @@ table. Exit status 0; 2 with a one-line message on bad input.
 from __future__ import annotations
 
 import argparse
-import json
 import re
 import sys
 from collections import Counter
 from functools import cache
-from pathlib import Path
 
 import numpy as np
 
@@ -111,26 +109,25 @@ def print_report(result: dict) -> None:
         print(f"  {1000 * row['from_kg']:.0f}-{hi} g: {_cell(row)} ({top})")
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("data", help="trial collection folder (scripts/collect.py or probe.py)")
-    p.add_argument("--json", help="also write the result to this JSON file")
-    p.add_argument("--min-trials", type=int, default=20,
-                   help="shapes with fewer trials are left out of the shape table (default 20)")
-    args = p.parse_args(argv)
+def _add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--min-trials", type=int, default=20,
+                        help="shapes with fewer trials are left out of the shape table "
+                             "(default 20)")
+
+
+def _analyse(args: argparse.Namespace) -> dict:
     from shapegrasp_env.evaluation.collection import load_collection
 
-    try:
-        if args.min_trials < 0:
-            raise ValueError(f"--min-trials must be >= 0, got {args.min_trials}")
-        result = class_outcomes(load_collection(args.data), args.min_trials)
-    except (ValueError, FileNotFoundError, KeyError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    print_report(result)
-    if args.json:
-        Path(args.json).write_text(json.dumps(result, indent=1))
-    return 0
+    if args.min_trials < 0:
+        raise ValueError(f"--min-trials must be >= 0, got {args.min_trials}")
+    return class_outcomes(load_collection(args.data), args.min_trials)
+
+
+def main(argv: list[str] | None = None) -> int:
+    from shapegrasp_env.evaluation.collection_report import report_main
+
+    return report_main(argv, __doc__.split("\n\n")[0], _analyse, print_report,
+                       _add_arguments)
 
 
 if __name__ == "__main__":
