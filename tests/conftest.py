@@ -13,12 +13,13 @@ GL_REQUESTED = os.environ.get("MUJOCO_GL")
 
 @pytest.fixture
 def no_gl_context():
-    """Call with the exception of a failed OpenGL render: a failure when the run asked for a
-    backend (``MUJOCO_GL`` set), a skip on a bare ``pytest`` run on a machine without GL."""
+    """Call with the exception of a failed OpenGL render: the test fails, saying which
+    backend was asked for (``MUJOCO_GL``) or that none was (the renderer checks need one:
+    a run without it would test nothing)."""
 
     def handle(exc: Exception) -> None:
         if GL_REQUESTED:
             pytest.fail(f"MUJOCO_GL={GL_REQUESTED} but no OpenGL context could be made: {exc}")
-        pytest.skip(f"no OpenGL context (run with MUJOCO_GL=egl): {exc}")
+        pytest.fail(f"no OpenGL context (MUJOCO_GL unset; run with MUJOCO_GL=egl): {exc}")
 
     return handle
