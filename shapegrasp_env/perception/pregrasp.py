@@ -206,16 +206,6 @@ def _rotations(terms: tuple[np.ndarray, np.ndarray], angles: np.ndarray) -> np.n
     return _EYE3 + np.sin(ang) * K + (1 - np.cos(ang)) * KK
 
 
-def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
-    """Rodrigues rotation matrix."""
-    return _rotation(_rodrigues_terms(axis), angle)
-
-
-def rotations_about(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """(G, 3, 3) Rodrigues rotations about one axis by each angle."""
-    return _rotations(_rodrigues_terms(axis), angles)
-
-
 def _frame(z: np.ndarray, y_hint: np.ndarray) -> np.ndarray:
     """Right-handed rotation with columns (x, y, z), y as close to ``y_hint`` as possible."""
     z = z / norm(z)
