@@ -86,6 +86,36 @@ def test_lying_cylinder_is_picked_from_above_with_fingertips_sliding_on_the_tabl
     assert slid
 
 
+class _ObjectInPalm:
+    """Step observer: the object's position in the palm frame after every hold step."""
+
+    def __init__(self, body: str) -> None:
+        self.body, self.current, self.track = body, None, []
+
+    def phase(self, name: str) -> None:
+        self.current = name
+
+    def after_step(self, scene) -> None:
+        if self.current == "hold":
+            T = scene.palm_pose()
+            self.track.append(T[:3, :3].T @ (scene.object_pos(self.body) - T[:3, 3]))
+
+
+@pytest.mark.parametrize("mass", [0.2, 0.6])
+def test_object_does_not_creep_out_of_a_static_grasp(mass):
+    """Static friction holds: in the 10 s hold the lying cylinder moves < 3 mm in the palm
+    frame (MuJoCo's soft friction let it creep 10-13 mm at impratio 10; 1-2 mm at 100)."""
+    spec = ObjectSpec("lying", (GeomSpec("cylinder", (0.03, 0.08)),), mass=mass)
+    scene = build_scene("table", [PlacedObject(spec, (X, Y, TABLE_TOP_Z + 0.03), LYING_QUAT)])
+    watch = _ObjectInPalm("lying")
+    scene.step_observer = watch
+    pose = hand_pose((X, Y, TABLE_TOP_Z + 0.11), approach=(0, 0, -1), y_axis=(0, 1, 0))
+    _held(run_grasp_trial(scene, pose, "cylindrical"))
+    track = np.array(watch.track)
+    assert len(track) >= 900  # the whole hold at 100 Hz was watched
+    assert np.linalg.norm(track[-1] - track[0]) < 0.003
+
+
 def test_same_pregrasp_30_cm_from_the_object_fails_with_no_contact():
     _, out = _upright_cylinder_trial(dy=-0.30)
     assert not out.success and out.reason == "no_contact"
@@ -277,7 +307,9 @@ def test_guarded_approach_goes_compliant_at_the_first_table_contact_and_closes_f
 
 def test_guarded_approach_pushes_on_through_the_object_it_grasps():
     """Contacts with the grasped object do not make the hand compliant: the fingertips meet
-    the 14 cm ball 8 cm before the pre-grasp and the hand pushes on to surround it."""
+    the 14 cm ball 8 cm before the pre-grasp and the hand pushes on to surround it. (Stopped
+    on top instead, the fingertips still hold the ball since static friction is stiff,
+    impratio 100; they failed at impratio 10.)"""
     _, out = _ball_from_above(BALL)
     _held(out)
     assert out.details["approach_pos_error"] < 0.04
@@ -288,7 +320,6 @@ def test_guarded_approach_pushes_on_through_the_object_it_grasps():
     stopped = run_grasp_trial(scene, pose, "spherical", config)
     assert stopped.details["first_touch"] == "object"
     assert stopped.details["approach_pos_error"] > 0.06  # compliant from there: stuck on top
-    assert not stopped.success
 
 
 def test_bad_guard_options_are_rejected():

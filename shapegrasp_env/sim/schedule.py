@@ -4,7 +4,7 @@ The trial's cost is its physics steps (``mj_step``, ~60 % at the reference 2 ms)
 Python of each control period (arm law, hand, checks: ``physics.step`` checks once per period).
 A schedule chooses both: ``timestep`` goes into ``SceneConfig`` (``opt.timestep``), the
 control rate into ``ArmConfig`` (the hand and the trial's watches run in the same period).
-MuJoCo's own solver settings (``impratio`` 10, elliptic cones, Newton, line search) stay as
+MuJoCo's own solver settings (``impratio`` 100, elliptic cones, Newton, line search) stay as
 the scene files set them in every schedule: cutting them changed outcomes.
 
 * ``reference``: 2 ms, 100 Hz (the default of ``SceneConfig`` / ``ArmConfig``).

@@ -9,8 +9,10 @@
   <include file="../puma560/puma560.xml"/>
 
   <!-- 2 ms step, implicitfast (stiff finger servos, joint damping), elliptic friction cones and
-       impratio 10 against creeping slip in grasps; autoreset off so physics.py sees blow-ups -->
-  <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10">
+       impratio 100 (MuJoCo Menagerie's value) against creeping slip: at 10 a lying cylinder
+       crept 10-13 mm out of a static grasp in the 10 s hold (1-2 mm at 100; docs/robot.md);
+       autoreset off so physics.py sees blow-ups -->
+  <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="100">
     <flag autoreset="disable"/>
   </option>
 

@@ -7,7 +7,8 @@
 <mujoco model="shapegrasp_tripod">
   <include file="../puma560/puma560.xml"/>
 
-  <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10">
+  <!-- the table scene's options (table.xml says why) -->
+  <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="100">
     <flag autoreset="disable"/>
   </option>
 
