@@ -18,7 +18,9 @@ preshape, target object and trial config the env passes, from the observation's
 ``mj_getState`` (mjSTATE_INTEGRATION) followed by ``mj_forward``, in a ``Scene`` made from the
 saved model, so a replay needs no perception and is immune to perception changes. Several
 ``record`` calls may write into one set (cases are appended). ``run`` sets ``opt.timestep``
-of the saved model (compile-time nothing else depends on it) and the arm's control rate.
+of the saved model (compile-time nothing else depends on it) and the arm's control rate;
+``--option KEY=VALUE`` sets a MuJoCo solver option of it (e.g. ``impratio=10``: the friction
+impedance of the scenes before 2026-12-15).
 Exit status 0; 2 with a one-line message on bad input.
 """
 
@@ -116,6 +118,7 @@ def run(args: argparse.Namespace) -> dict:
         cases = cases[: args.limit]
     states = np.load(root / "states.npz")
     overrides = trial_overrides(args.trial or [])
+    options = solver_options(args.option or [])
     arm = ArmConfig() if args.control_hz is None else ArmConfig(control_hz=args.control_hz)
     scene_cfg = SceneConfig() if args.timestep is None else SceneConfig(timestep=args.timestep)
     models: dict[str, mujoco.MjModel] = {}
@@ -126,6 +129,8 @@ def run(args: argparse.Namespace) -> dict:
             models[case["model"]] = mujoco.MjModel.from_binary_path(str(root / case["model"]))
         model = models[case["model"]]
         model.opt.timestep = scene_cfg.timestep
+        for key, value in options.items():
+            setattr(model.opt, key, value)
         scene = Scene(model, case["kind"], case["object_bodies"], scene_cfg)
         mujoco.mj_setState(model, scene.data, states[case["key"]], STATE_SPEC)
         mujoco.mj_forward(model, scene.data)
@@ -182,6 +187,33 @@ def trial_overrides(items: list[str]) -> dict:
                              f"like {default!r}")
         out[key] = value
     replace(TrialConfig(), **out)  # the config's own checks name a value out of range
+    return out
+
+
+SOLVER_OPTIONS = ("impratio", "iterations", "ls_iterations", "noslip_iterations",
+                  "noslip_tolerance", "tolerance", "ls_tolerance")
+"""``MjOption`` fields ``run --option`` may set (the rest are the scene's, not the solver's)."""
+
+
+def solver_options(items: list[str]) -> dict:
+    """``KEY=VALUE`` strings (``--option``) as MuJoCo solver options of the saved models;
+    ValueError naming an unknown key or a value that is not a non-negative number."""
+    out: dict[str, float | int] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or key not in SOLVER_OPTIONS:
+            raise ValueError(f"--option {item!r}: expected KEY=VALUE with KEY one of "
+                             f"{', '.join(SOLVER_OPTIONS)}")
+        integer = isinstance(getattr(mujoco.MjOption(), key), int)
+        try:
+            value = int(text) if integer else float(text)
+        except ValueError:
+            kind = "an integer" if integer else "a number"
+            raise ValueError(f"--option {item!r}: {key} takes {kind}") from None
+        if not (value >= 0 and np.isfinite(value)) or (key == "impratio" and value <= 0):
+            raise ValueError(f"--option {item!r}: {key} must be "
+                             f"{'positive' if key == 'impratio' else 'non-negative'}")
+        out[key] = value
     return out
 
 
@@ -264,6 +296,10 @@ def main(argv: list[str] | None = None) -> int:
     rn.add_argument("--trial", action="append", metavar="KEY=VALUE",
                     help="a TrialConfig field for every trial (repeatable), e.g. "
                          "--trial guarded=false --trial approach_s=1.0")
+    rn.add_argument("--option", action="append", metavar="KEY=VALUE",
+                    help="a MuJoCo solver option of every saved model (repeatable), e.g. "
+                         "--option noslip_iterations=10 (one of: "
+                         + ", ".join(SOLVER_OPTIONS) + ")")
     cmp_ = sub.add_parser("compare", help="outcome agreement of two runs")
     cmp_.add_argument("a", help="one run (.npz)")
     cmp_.add_argument("b", help="the other run of the same set (.npz)")

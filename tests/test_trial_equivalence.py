@@ -1,5 +1,6 @@
 """``scripts/trial_equivalence.py``: a recorded trial set replays bit for bit, and replays under
-another trial protocol (``--trial KEY=VALUE``) for what that protocol changes."""
+another trial protocol (``--trial KEY=VALUE``) or solver option (``--option KEY=VALUE``) for
+what it changes."""
 
 from __future__ import annotations
 
@@ -43,6 +44,11 @@ def test_a_replay_is_bitwise_the_same_and_another_protocol_changes_the_trial(
     assert not np.array_equal(first["final"], timed["final"], equal_nan=True)
     assert _module().main(["compare", str(tmp_path / "a.npz"), str(tmp_path / "b.npz"),
                            "--bitwise"]) == 0
+    # a solver option of the saved model: the scene's impratio 100 back at 10
+    softer = _run(trial_set, tmp_path / "d.npz", "--option", "impratio=10")
+    assert not np.array_equal(first["final"], softer["final"], equal_nan=True)
+    same = _run(trial_set, tmp_path / "e.npz", "--option", "impratio=100")
+    assert np.array_equal(first["final"], same["final"], equal_nan=True)
 
 
 def test_bad_trial_overrides_are_one_line_errors(trial_set: Path, tmp_path: Path,
@@ -51,6 +57,12 @@ def test_bad_trial_overrides_are_one_line_errors(trial_set: Path, tmp_path: Path
                 "approach_s=[1"):
         code = _module().main(["run", "--set", str(trial_set), "--out",
                                str(tmp_path / "x.npz"), "--trial", bad])
+        err = capsys.readouterr().err
+        assert code == 2 and err.startswith("trial_equivalence:") and err.count("\n") == 1, bad
+    for bad in ("timestep=0.001", "impratio=0", "noslip_iterations=1.5", "iterations=-1",
+                "tolerance=nan", "impratio"):
+        code = _module().main(["run", "--set", str(trial_set), "--out",
+                               str(tmp_path / "x.npz"), "--option", bad])
         err = capsys.readouterr().err
         assert code == 2 and err.startswith("trial_equivalence:") and err.count("\n") == 1, bad
     assert not (tmp_path / "x.npz").exists()
