@@ -83,8 +83,8 @@ def test_policy_choice_on_probed_tables_is_what_the_evaluation_loop_executes() -
     env_b = gym.make(ENV_ID, n_viewpoints=3, **QUICK)
     policy = make_policy("descriptor", env_a, threshold=0.5)
     try:
-        # seed 12: at threshold 0.5 the descriptor moves on twice and grasps at the third viewpoint
-        for seed in (11, 12):
+        # seed 22: at threshold 0.5 the descriptor moves on once and grasps at the second viewpoint
+        for seed in (11, 22):
             episode = probe_episode(env_a, seed)
             assert len(episode.tables) == 3 and episode.truncated_after_last
             choice = policy_choice(policy, episode)
@@ -95,8 +95,8 @@ def test_policy_choice_on_probed_tables_is_what_the_evaluation_loop_executes() -
             assert (table.viewpoint, trial.slot) == (grasps[0]["viewpoint"], grasps[0]["action"])
             assert (trial.success, trial.reason) == (grasps[0]["success"], grasps[0]["reason"])
             assert trial.lift_height == grasps[0]["lift_height"]
-            if seed == 12:
-                assert table.step == 2
+            if seed == 22:
+                assert table.step == 1
     finally:
         env_a.close()
         env_b.close()
