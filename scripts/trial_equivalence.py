@@ -40,6 +40,7 @@ import numpy as np
 import yaml
 
 import shapegrasp_env  # noqa: F401  (registers the env ids)
+from shapegrasp_env.config import replace as config_replace
 from shapegrasp_env.sim.arm import ArmConfig
 from shapegrasp_env.sim.placement import SettleError
 from shapegrasp_env.sim.scene import Scene, SceneConfig
@@ -164,30 +165,32 @@ def run(args: argparse.Namespace) -> dict:
             "out": args.out}
 
 
-def trial_overrides(items: list[str]) -> dict:
-    """``KEY=VALUE`` strings (``--trial``) as ``TrialConfig`` fields, each value read as YAML
-    (``false``, ``1.0``, ``stop``); ValueError naming an unknown key or a bad value."""
-    known = {f.name for f in fields(TrialConfig)} - {"arm", "record"}
-    out = {}
+def _key_values(items: list[str], flag: str, known) -> list[tuple[str, str, str]]:
+    """``(item, key, text)`` of each ``KEY=VALUE`` string of ``flag``; ValueError naming an
+    item without ``=`` or with a key not in ``known``."""
+    out = []
     for item in items:
         key, sep, text = item.partition("=")
         if not sep or key not in known:
-            raise ValueError(f"--trial {item!r}: expected KEY=VALUE with KEY one of "
-                             f"{', '.join(sorted(known))}")
+            raise ValueError(f"{flag} {item!r}: expected KEY=VALUE with KEY one of "
+                             f"{', '.join(known)}")
+        out.append((item, key, text))
+    return out
+
+
+def trial_overrides(items: list[str]) -> dict:
+    """``KEY=VALUE`` strings (``--trial``) as ``TrialConfig`` fields, each value read as YAML
+    (``false``, ``1.0``, ``stop``) and checked by the config loader (type, range); ValueError
+    naming an unknown key or a bad value."""
+    known = sorted({f.name for f in fields(TrialConfig)} - {"arm", "record"})
+    values = {}
+    for item, key, text in _key_values(items, "--trial", known):
         try:
-            value = yaml.safe_load(text)
+            values[key] = yaml.safe_load(text)
         except yaml.YAMLError:
             raise ValueError(f"--trial {item!r}: {text!r} is not a YAML value") from None
-        default = getattr(TrialConfig(), key)
-        number = isinstance(default, int | float) and not isinstance(default, bool)
-        if (isinstance(value, bool) != isinstance(default, bool)
-                or (number and not isinstance(value, int | float))
-                or (isinstance(default, str) and not isinstance(value, str))):
-            raise ValueError(f"--trial {item!r}: {key} takes a {type(default).__name__} "
-                             f"like {default!r}")
-        out[key] = value
-    replace(TrialConfig(), **out)  # the config's own checks name a value out of range
-    return out
+    checked = config_replace(TrialConfig(), values, path="--trial")
+    return {key: getattr(checked, key) for key in values}
 
 
 SOLVER_OPTIONS = ("impratio", "iterations", "ls_iterations", "noslip_iterations",
@@ -199,11 +202,7 @@ def solver_options(items: list[str]) -> dict:
     """``KEY=VALUE`` strings (``--option``) as MuJoCo solver options of the saved models;
     ValueError naming an unknown key or a value that is not a non-negative number."""
     out: dict[str, float | int] = {}
-    for item in items:
-        key, sep, text = item.partition("=")
-        if not sep or key not in SOLVER_OPTIONS:
-            raise ValueError(f"--option {item!r}: expected KEY=VALUE with KEY one of "
-                             f"{', '.join(SOLVER_OPTIONS)}")
+    for item, key, text in _key_values(items, "--option", SOLVER_OPTIONS):
         integer = isinstance(getattr(mujoco.MjOption(), key), int)
         try:
             value = int(text) if integer else float(text)
