@@ -31,7 +31,7 @@ MASS_BINS_KG = (0.0, 0.03, 0.1, 0.3, np.inf)
 def object_facts(name: str) -> tuple[str, str, float | None]:
     """(class, shape, mass in kg) of a generated object's name; ("other", name, mass) for a
     named object and ("other", name, None) for any other (a mesh folder's)."""
-    from shapegrasp_env.sim.generator import CLASS_MATERIALS, generate_object, generated_class
+    from shapegrasp_env.sim.generator import generate_object, generated_class, generated_material
     from shapegrasp_env.sim.objects import named_objects
 
     match = _GENERATED.match(name)
@@ -42,10 +42,8 @@ def object_facts(name: str) -> tuple[str, str, float | None]:
     if spec.name != name:
         raise ValueError(f"{name!r} is not what the generator builds for its seed and index "
                          f"({spec.name!r}): another generator version")
-    cls = generated_class(spec)
-    shape = name[match.end() + len(cls) + 1:]
-    for material in CLASS_MATERIALS.get(cls, ()):
-        shape = shape.removesuffix(f"_{material}")
+    cls, material = generated_class(spec), generated_material(spec)
+    shape = name[match.end() + len(cls) + 1 : -(len(material) + 1)]  # ..._{cls}_{shape}_{material}
     return cls, shape, float(spec.mass)
 
 
