@@ -479,3 +479,93 @@ def test_geoms_hidden_behind_a_box_leave_the_rays_group_and_change_nothing() -> 
     assert (gid == boxes[-1]).sum() > 100  # the leg beside the top is in the image
     np.testing.assert_array_equal(mine.geom_id, np.where(ref > 0, gid, -1))
     np.testing.assert_allclose(mine.depth, ref, atol=2e-6)
+
+
+def _culling_both_ways(rays, data, pose):
+    """``RayModel.view``'s culling compiled and in numpy on one pose: (FrameView, groups) of
+    each; the compiled one is (None, None) where it defers to numpy."""
+    R, p = pose[:3, :3], np.ascontiguousarray(pose[:3, 3])
+    rays._sync(data)
+    world, cam = rays._box_corners(data, p, R)
+    out = []
+    for jit in ("1", "0"):
+        with _jit(jit):
+            view = (rays._view_compiled if jit == "1" else rays._view_numpy)(data, p, R, world, cam)
+        out += [view, None if view is None else rays._ray_model.geom_group.copy()]
+    return out
+
+
+def test_compiled_view_culling_gives_the_numpy_culling() -> None:
+    """The compiled culling of ``RayModel.view`` (``sensor_jit.cull_view``, with the table-leg
+    hiding and the mesh silhouettes) gives the numpy culling: the same thin rects, box corners,
+    height-field and mesh masks and ray groups, from viewpoints seeing hidden legs, thin geoms,
+    a mesh (also right at the lens) and a height field; where a decision is within rounding of
+    its threshold (a geom 1 nm under a box face) it leaves the frame to the numpy code."""
+    from shapegrasp_env.sim import sensor_jit
+
+    assert sensor_jit.AVAILABLE, "numba is not installed: pip install -e '.[dev]' (or '.[fast]')"
+    spec = mujoco.MjSpec()
+    rng = np.random.default_rng(0)
+    spec.add_hfield(name="hf", size=[0.2, 0.2, 0.05, 0.01], nrow=12, ncol=12,
+                    userdata=list(rng.uniform(0, 1, 144)))  # fmt: skip
+    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname="hf", pos=[0.7, 0, 0])
+    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[5, 5, 0.1], pos=[0, 0, -0.45])
+    box = mujoco.mjtGeom.mjGEOM_BOX
+    spec.worldbody.add_geom(type=box, size=[0.3, 0.3, 0.02], pos=[0, 0, -0.02])  # the top
+    for x, y in ((-0.2, -0.2), (-0.2, 0.2), (0.2, -0.2), (0.2, 0.2), (0.45, 0.0)):
+        spec.worldbody.add_geom(type=box, size=[0.02, 0.02, 0.2], pos=[x, y, -0.24])
+    v, f = _sphere_mesh(200)
+    for i, (o, pos) in enumerate([
+        (obj("mesh", GeomSpec("mesh", vertices=v, faces=f)), (0.0, 0.15, 0.07)),
+        (obj("pin", GeomSpec("capsule", (0.004, 0.05))), (0.1, -0.1, 0.06)),
+        (obj("block", GeomSpec("box", (0.04, 0.03, 0.02))), (-0.1, -0.1, 0.02)),
+    ]):  # fmt: skip
+        add_object(spec, o, pos, (0.9, 0.3, 0.2, 0.1), body_name=f"obj{i}")
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    sensor = DepthSensor(model, SensorConfig(coarse_stride=2), camera=None)
+    rays = sensor.rays
+    poses = [look_at([0.3, -0.2, 0.9], [0.05, 0, 0]), down_pose(0.8),
+             look_at([0.0, 0.15 + 0.03, 0.07 + 0.03], [0, 0, 0]),  # at the mesh
+             look_at([1.0, 0.3, 0.4], [0.5, 0, 0]), look_at([-0.6, 0.5, 0.1], [0, 0, -0.1])]
+    for _ in range(60):
+        eye = rng.normal(0, 0.5, 3) + [0, 0, 0.3]
+        poses.append(look_at(eye, rng.normal(0, 0.2, 3), up=tuple(rng.normal(size=3))))
+    seen = {"hidden": 0, "thin": 0, "mesh": 0, "slow": 0, "mesh at the lens": 0}
+    legs = rays._ray_index[np.flatnonzero(model.geom_type == box)[1:5]]
+    for pose in poses:
+        mine, groups, ref, ref_groups = _culling_both_ways(rays, data, pose)
+        assert mine is not None
+        assert mine.thin_rects == ref.thin_rects
+        np.testing.assert_array_equal(mine.box_corners, ref.box_corners)
+        for a, b in ((mine.slow_mask, ref.slow_mask), (mine.mesh_mask, ref.mesh_mask)):
+            assert (a is None) == (b is None)
+            if a is not None:
+                np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(groups, ref_groups)
+        seen["hidden"] += bool((groups[legs] == 1).any() and pose[2, 3] > 0)
+        seen["thin"] += bool(ref.thin_rects)
+        seen["mesh"] += ref.mesh_mask is not None
+        seen["slow"] += ref.slow_mask is not None
+        seen["mesh at the lens"] += ref.mesh_mask is not None and bool(ref.mesh_mask.all())
+    assert min(seen.values()) > 0, seen
+    # a ball whose top is 1 nm under the face of a tilted box: hidden or not, left to numpy
+    quat = np.array([0.98, 0.1, 0.15, 0.0]) / np.linalg.norm([0.98, 0.1, 0.15, 0.0])
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, quat)
+    normal, centre = rot.reshape(3, 3)[:, 2], np.array([0.1, 0.05, 0.3])
+    spec.worldbody.add_geom(type=box, size=[0.1, 0.1, 0.02], pos=centre, quat=quat)
+    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.01, 0, 0], quat=quat,
+                            pos=centre + normal * (0.02 - 0.01 - 1e-9))  # fmt: skip
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    rays = DepthSensor(model, SensorConfig(coarse_stride=2), camera=None).rays
+    mine, _, ref, ref_groups = _culling_both_ways(rays, data, poses[1])
+    assert mine is None
+    with _jit("1"):
+        view = rays.view(data, np.ascontiguousarray(poses[1][:3, 3]), poses[1][:3, :3])
+    assert view.thin_rects == ref.thin_rects
+    np.testing.assert_array_equal(view.box_corners, ref.box_corners)
+    np.testing.assert_array_equal(rays._ray_model.geom_group, ref_groups)

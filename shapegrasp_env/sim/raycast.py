@@ -23,6 +23,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from shapegrasp_env.perception.camera import CameraIntrinsics
+from shapegrasp_env.sim import sensor_jit
 from shapegrasp_env.sim.object_spec import mesh_asset
 
 NEAR_CLIP_M = 0.05  # bounding boxes are clipped here before projection (see RayModel.view)
@@ -259,6 +260,20 @@ class RayModel:
         self._cand_inradius = inradius[self._candidates]
         self._cand_slow = self._slow[self._candidates]
         self._cand_mesh = gt[self._candidates] == int(T.mjGEOM_MESH)
+        aabb = model.geom_aabb[self._candidates]  # the bounding boxes' corners, geom frame
+        self._cand_local = aabb[:, None, :3] + aabb[:, None, 3:] * _SIGNS[None]  # (G, 8, 3)
+        # for the compiled culling (sensor_jit.cull_view)
+        kind = 1 * self._cand_box | 2 * self._cand_slow | 4 * self._cand_mesh
+        self._cand_kind = kind.astype(np.uint8)
+        self._cand_ray = self._ray_index[self._candidates]
+        k = intrinsics
+        self._view_consts = np.array(
+            [k.fx, k.fy, k.cx, k.cy, k.width, k.height, k.cx + 0.5, k.width - 0.5 - k.cx,
+             k.cy + 0.5, k.height - 0.5 - k.cy, min(k.fx, k.fy), guard_px, NEAR_CLIP_M],
+            dtype=np.float64,
+        )  # fmt: skip
+        self._rect_buf = np.zeros((self._candidates.size, 4), dtype=np.int64)
+        self._sel_buf = np.zeros(self._candidates.size, dtype=np.uint8)
         self._groups = np.ones(self._ray_model.ngeom, dtype=np.int32)
         self.log: list[RayCall] | None = None  # a list: every cast is appended (benchmarks)
 
@@ -317,19 +332,64 @@ class RayModel:
     # ---------------------------------------------------------------- per frame
     def view(self, data: mujoco.MjData, p: np.ndarray, R: np.ndarray) -> FrameView:
         """Copy the geoms' poses from ``data`` and cull them to the view of the camera at
-        ``p`` with rotation ``R`` (OpenCV camera to world); must precede ``cast``."""
+        ``p`` with rotation ``R`` (OpenCV camera to world); must precede ``cast``.
+
+        With numba (``sensor_jit.ENABLED``) the culling after the corners' coordinates is
+        one compiled pass (``sensor_jit.cull_view``), giving what the numpy code gives; the
+        numpy code runs where it cannot tell (a decision within rounding of its threshold)."""
         self._sync(data)
         geoms = self._candidates
-        width, height = self.intrinsics.width, self.intrinsics.height
         if geoms.size == 0:
             self._ray_model.geom_group[:] = 0
             return FrameView([], np.zeros((2, 0)), None, None)
-        k = self.intrinsics
-        aabb = self.model.geom_aabb[geoms]
-        local = aabb[:, None, :3] + aabb[:, None, 3:] * _SIGNS[None]  # (G, 8, 3)
+        world, cam = self._box_corners(data, p, R)
+        if sensor_jit.ENABLED:
+            frame = self._view_compiled(data, p, R, world, cam)
+            if frame is not None:
+                return frame
+        return self._view_numpy(data, p, R, world, cam)
+
+    def _box_corners(self, data, p, R) -> tuple[np.ndarray, np.ndarray]:
+        """The candidates' bounding box corners (G, 8, 3) in world and camera coordinates."""
+        geoms = self._candidates
         xmat = data.geom_xmat[geoms].reshape(-1, 3, 3)
-        world = np.einsum("gij,gkj->gki", xmat, local) + data.geom_xpos[geoms][:, None, :]
-        cam = (world - p) @ R  # camera coordinates (OpenCV)
+        world = np.einsum("gij,gkj->gki", xmat, self._cand_local)
+        world += data.geom_xpos[geoms][:, None, :]
+        return world, (world - p) @ R  # camera coordinates (OpenCV)
+
+    def _view_compiled(self, data, p, R, world, cam) -> FrameView | None:
+        """``view``'s culling by ``sensor_jit.cull_view``; None where it could not decide."""
+        geoms, sel, rect = self._candidates, self._sel_buf, self._rect_buf
+        ok, corners, mesh_near = sensor_jit.cull_view(
+            cam, world, np.asarray(p, dtype=np.float64), self._view_consts, _BOX_EDGES,
+            _WIDTH_DIRS, self._cand_kind, self._cand_inradius, geoms, data.geom_xmat,
+            data.geom_xpos, self.model.geom_size, self._cand_ray, self._planes, self._groups,
+            rect, sel,
+        )  # fmt: skip
+        if not ok:
+            return None
+        self._ray_model.geom_group[:] = self._groups
+        rects, slow, meshes = [], [], []
+        for i in np.flatnonzero(sel).tolist():
+            box, kind = tuple(rect[i].tolist()), sel[i]
+            if kind & 1:
+                rects.append(box)
+            if kind & 2:
+                slow.append(box)
+            if kind & 4:
+                meshes.append((int(geoms[i]), box))
+        if mesh_near:  # a mesh right at the lens: every ray may hit it
+            mesh_mask = np.ones(self.intrinsics.width * self.intrinsics.height, dtype=bool)
+        else:
+            mesh_mask = self._silhouette_mask(data, p, R, meshes)
+        return FrameView(rects, corners, self._pixel_mask(slow), mesh_mask)
+
+    def _view_numpy(self, data, p, R, world, cam) -> FrameView:
+        """``view``'s culling in numpy, from the candidates' box corners in world and camera
+        coordinates (G, 8, 3)."""
+        geoms = self._candidates
+        k = self.intrinsics
+        width, height = k.width, k.height
         z = cam[..., 2]
         a, b = cam[:, _BOX_EDGES[:, 0]], cam[:, _BOX_EDGES[:, 1]]
         za, zb = a[..., 2], b[..., 2]
@@ -486,6 +546,9 @@ class RayModel:
                 [k.fx * cam[:, 0] / cam[:, 2] + k.cx, k.fy * cam[:, 1] / cam[:, 2] + k.cy]
             )
             support = (uv @ _SILHOUETTE_DIRS).max(axis=0) + _SILHOUETTE_MARGIN_PX
+            if sensor_jit.ENABLED:
+                sensor_jit.fill_silhouette(mask, support, _SILHOUETTE_DIRS, u0, u1, v0, v1)
+                continue
             rows = np.arange(v0, v1, dtype=np.float64)[:, None]
             bound = (support[None, :] - d1[None, :] * rows) / d0[None, :]  # u at each line
             lo = bound[:, left].max(axis=1)  # d0 < 0: u >= bound

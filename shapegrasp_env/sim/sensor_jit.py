@@ -1,8 +1,10 @@
-"""Optional compiled kernels (numba) for the depth sensor's per-pixel passes.
+"""Optional compiled kernels (numba) for the depth sensor's per-pixel passes and its
+per-frame view culling (``cull_view``, ``fill_silhouette``).
 
 Each kernel computes what the numpy code it replaces computes, operation for operation in
-float32 and in the same order (no fast-math: nothing is fused or reassociated), so frames are
-bit-identical with and without numba (``tests/test_sensor.py`` checks it); one pass per pixel
+float32 (float64 for the culling) and in the same order (no fast-math: nothing is fused or
+reassociated), so frames are bit-identical with and without numba (``tests/test_sensor.py``
+checks it; ``cull_view`` explains its two exceptions and how they stay exact); one pass per pixel
 instead of a dozen image-sized numpy passes, vectorized by LLVM where the loop allows
 (``compile_if_available``'s numpy error model: no division check per pixel). Compiled on first
 use and cached on disk (``cache=True``). Without numba, or with ``SHAPEGRASP_JIT=0`` in the
@@ -162,3 +164,287 @@ def write_cast(pix, dist, dots, rinv, far, depth, cos):
             z = zero
         depth[k] = zero if z > far else z
         cos[k] = abs(np.float32(dots[i])) * rinv[k]
+
+
+# ``cull_view``'s error bounds: a float64 dot product of three terms computed in another order
+# (or fused: numpy's einsum and BLAS use FMA where the CPU has it) differs by a few ulps of
+# the sum of the terms' magnitudes; the bounds below allow ``_SLACK`` times that.
+_EPS = 2.220446049250313e-16
+_SLACK = 1e3
+_TRUE, _FALSE, _UNSURE = 1, 0, 2
+
+
+@compile_if_available
+def _compare_lt(x, thr, err):
+    """``x < thr`` when ``x`` may be off by ``err``: _TRUE, _FALSE or _UNSURE."""
+    if x < thr - err:
+        return _TRUE
+    if x > thr + err:
+        return _FALSE
+    return _UNSURE
+
+
+@compile_if_available
+def cull_view(cam, world, p, consts, edges, width_dirs, kind, inradius, geoms, xmat, xpos,
+              size, ray_index, planes, groups, rects, sel):
+    """``RayModel.view``'s culling of the G candidate geoms in one pass, from their bounding
+    boxes' corners in camera (``cam``) and world (``world``) coordinates, (G, 8, 3), as numpy
+    computed them. ``consts``: fx, fy, cx, cy, width, height, the four frustum side terms
+    (cx + 0.5, width - 0.5 - cx, cy + 0.5, height - 0.5 - cy), min(fx, fy), the guard width
+    and the near clip distance; ``kind``: per candidate 1 box, 2 slow (height field, SDF),
+    4 mesh; ``geoms`` the candidates' scene ids (into ``xmat``, ``xpos``, ``size``),
+    ``ray_index`` their ray-model ids (-1: none), ``planes`` the ray model's planes.
+
+    Writes the ray model's ``groups`` (0 in view, 2 meshes in view, 1 culled), ``sel`` (per
+    candidate: 1 a thin rect, 2 a slow rect, 4 a mesh rect; 0 none) and ``rects`` (G, 4) (u0,
+    u1, v0, v1). Returns (ok, box corners (2, N), whether a mesh is within the clip distance).
+
+    Everything read off ``cam`` is computed as the numpy code computes it (the same float64
+    operations in the same order), so bounds, rects and box corners are bit-identical. Two
+    decisions come from dot products numpy leaves to einsum/BLAS, whose order (and FMA use)
+    depends on the CPU: a box's minimal image width (against the guard width) and whether a
+    geom hides behind a box face. Each such comparison carries an error bound; where it
+    cannot decide, ``ok`` is False and nothing else returned counts (the caller runs the numpy
+    code). Also False for a non-finite corner."""
+    fx, fy, cx, cy = consts[0], consts[1], consts[2], consts[3]
+    width, height = consts[4], consts[5]
+    side_l, side_r, side_t, side_b = consts[6], consts[7], consts[8], consts[9]
+    min_f, guard, near_clip = consts[10], consts[11], consts[12]
+    G = cam.shape[0]
+    n_dir = width_dirs.shape[1]
+    inf = np.inf
+    empty = np.empty((2, 0))
+    for g in range(G):
+        for k in range(8):
+            for i in range(3):
+                if not (np.isfinite(cam[g, k, i]) and np.isfinite(world[g, k, i])):
+                    return False, empty, False
+    u = np.empty(20)
+    v = np.empty(20)
+    valid = np.zeros(20, np.bool_)
+    px = np.empty(20)
+    py = np.empty(20)
+    pz = np.empty(20)
+    in_view = np.zeros(G, np.bool_)
+    corner_u = np.empty(8 * G)
+    corner_v = np.empty(8 * G)
+    n_corner = 0
+    mesh_near = False
+    for g in range(G):
+        for k in range(8):
+            px[k], py[k], pz[k] = cam[g, k, 0], cam[g, k, 1], cam[g, k, 2]
+            valid[k] = pz[k] >= near_clip
+        for e in range(12):
+            a, b = edges[e, 0], edges[e, 1]
+            za, zb = cam[g, a, 2], cam[g, b, 2]
+            crosses = (za - near_clip) * (zb - near_clip) < 0
+            t = (near_clip - za) / (zb - za) if crosses else 0.0
+            px[8 + e] = cam[g, a, 0] + t * (cam[g, b, 0] - cam[g, a, 0])
+            py[8 + e] = cam[g, a, 1] + t * (cam[g, b, 1] - cam[g, a, 1])
+            pz[8 + e] = za + t * (zb - za)
+            valid[8 + e] = crosses
+        any_valid = False
+        u_lo, u_hi, v_lo, v_hi, z_far, scale = inf, -inf, inf, -inf, 0.0, 0.0
+        for q in range(20):
+            if valid[q]:
+                zz = near_clip if pz[q] < near_clip else pz[q]  # np.maximum
+                any_valid = True
+            else:
+                zz = 1.0
+            u[q] = fx * px[q] / zz + cx
+            v[q] = fy * py[q] / zz + cy
+            if valid[q]:
+                u_lo, u_hi = min(u_lo, u[q]), max(u_hi, u[q])
+                v_lo, v_hi = min(v_lo, v[q]), max(v_hi, v[q])
+                z_far = max(z_far, zz)
+                scale = max(scale, abs(u[q]) + abs(v[q]))
+        on_image = any_valid and u_hi >= 0 and u_lo <= width and v_hi >= 0 and v_lo <= height
+        is_box = kind[g] & 1 != 0
+        if is_box:  # smallest extent of the valid points' projections on 16 directions
+            w = inf
+            for d in range(n_dir):
+                c, s = width_dirs[0, d], width_dirs[1, d]
+                hi, lo = -inf, inf
+                for q in range(20):
+                    if valid[q]:
+                        pr = u[q] * c + v[q] * s
+                        hi, lo = max(hi, pr), min(lo, pr)
+                w = min(w, hi - lo)
+            if on_image and _compare_lt(w, guard, 1e-12 * (1.0 + scale)) == _UNSURE:
+                return False, empty, False
+        else:
+            w = 2.0 * inradius[g] * min_f / (near_clip if z_far < near_clip else z_far)
+        thin = on_image and w < guard
+        near = False
+        out_l = out_r = out_t = out_b = True
+        for k in range(8):
+            x, y, z = cam[g, k, 0], cam[g, k, 1], cam[g, k, 2]
+            near = near or z > 0
+            out_l = out_l and fx * x + side_l * z < 0
+            out_r = out_r and side_r * z - fx * x < 0
+            out_t = out_t and fy * y + side_t * z < 0
+            out_b = out_b and side_b * z - fy * y < 0
+        near = near and not any_valid
+        beyond = out_l or out_r or out_t or out_b
+        in_view[g] = (on_image or near) and not beyond
+        if near and not beyond and kind[g] & 4 != 0:
+            mesh_near = True
+        sel[g] = 0
+        if thin or (on_image and kind[g] & 6 != 0):
+            f = np.floor(u_lo) - 1.0
+            u0 = 0 if 0.0 > f else int(f)
+            f = np.ceil(u_hi) + 2.0
+            u1 = int(width) if width < f else int(f)
+            f = np.floor(v_lo) - 1.0
+            v0 = 0 if 0.0 > f else int(f)
+            f = np.ceil(v_hi) + 2.0
+            v1 = int(height) if height < f else int(f)
+            if u0 < u1 and v0 < v1:
+                sel[g] = (1 if thin else 0) | (kind[g] & 6)
+                rects[g, 0], rects[g, 1], rects[g, 2], rects[g, 3] = u0, u1, v0, v1
+        if is_box:
+            for k in range(8):
+                if valid[k] and u[k] >= 0 and u[k] < width and v[k] >= 0 and v[k] < height:
+                    corner_u[n_corner] = u[k]
+                    corner_v[n_corner] = v[k]
+                    n_corner += 1
+    if not _hide_behind_boxes(world, p, kind, geoms, xmat, xpos, size, in_view):
+        return False, empty, False
+    for j in range(groups.shape[0]):
+        groups[j] = 1
+    for j in planes:
+        groups[j] = 0
+    for g in range(G):
+        r = ray_index[g]
+        if in_view[g] and r >= 0:
+            groups[r] = 2 if kind[g] & 4 != 0 else 0
+    corners = np.empty((2, n_corner))
+    corners[0] = corner_u[:n_corner]
+    corners[1] = corner_v[:n_corner]
+    return True, corners, mesh_near
+
+
+@compile_if_available
+def _hide_behind_boxes(world, p, kind, geoms, xmat, xpos, size, in_view):
+    """``RayModel._hidden_behind_boxes``: clears ``in_view`` of the geoms hidden behind a face
+    of a box in view. False where an error bound leaves a decision open (``in_view`` is then
+    partly updated; the caller discards it)."""
+    G = world.shape[0]
+    n_in, n_box = 0, 0
+    for g in range(G):
+        if in_view[g]:
+            n_in += 1
+            if kind[g] & 1 != 0:
+                n_box += 1
+    if n_box == 0 or n_in < 2:
+        return True
+    tol = _SLACK * _EPS
+    state = np.zeros(G, np.int8)  # hidden: _FALSE, _TRUE, or _UNSURE (so far)
+    normal = np.empty(3)
+    centre = np.empty(3)
+    ray = np.empty(3)
+    rel = np.empty(3)
+    err_rel = np.empty(3)
+    for bi in range(G):
+        if not (in_view[bi] and kind[bi] & 1 != 0):
+            continue
+        box = geoms[bi]
+        for a in range(3):
+            toward, err = 0.0, 0.0
+            for i in range(3):
+                term = xmat[box, 3 * i + a] * (p[i] - xpos[box, i])
+                toward += term
+                err += abs(term)
+            front = _compare_lt(size[box, a] + 1e-9, abs(toward), tol * err)
+            if front == _FALSE:
+                continue
+            if front == _UNSURE:
+                return False
+            side = 1.0 if toward >= 0 else -1.0
+            half = size[box, a]
+            nc, err_nc, height, err_h = 0.0, 0.0, 0.0, 0.0
+            for i in range(3):
+                normal[i] = xmat[box, 3 * i + a] * side
+                centre[i] = xpos[box, i] + normal[i] * half
+                nc += normal[i] * centre[i]
+                err_nc += abs(normal[i] * centre[i])
+                height += normal[i] * (p[i] - centre[i])
+                err_h += abs(normal[i] * (p[i] - centre[i]))
+            err_nc *= tol
+            err_h *= tol
+            b1 = 1 if a == 0 else 0
+            b2 = 1 if a == 2 else 2
+            for g in range(G):
+                if not in_view[g] or g == bi or state[g] == _TRUE:
+                    continue
+                status = _TRUE  # all 8 corners behind the face and crossing it inside
+                for k in range(8):
+                    npt, err_d = 0.0, 0.0
+                    for i in range(3):
+                        npt += normal[i] * world[g, k, i]
+                        err_d += abs(normal[i] * world[g, k, i])
+                    depth = npt - nc
+                    err_d = tol * (err_d + abs(depth)) + err_nc
+                    behind = _compare_lt(depth, -1e-9, err_d)
+                    if behind == _FALSE:
+                        status = _FALSE
+                        break
+                    if behind == _UNSURE:
+                        status = _UNSURE
+                    den = height - depth
+                    if not den > err_h + err_d:
+                        status = _UNSURE
+                        continue
+                    t = height / den
+                    err_t = (abs(depth) * err_h + abs(height) * err_d) / (den * den) + tol * abs(t)
+                    for i in range(3):
+                        ray[i] = world[g, k, i] - p[i]
+                        rel[i] = (p[i] + t * ray[i]) - centre[i]
+                        err_rel[i] = err_t * abs(ray[i]) + tol * (
+                            abs(p[i]) + abs(t * ray[i]) + abs(centre[i]))
+                    for b in (b1, b2):
+                        along, err_a, err_s = 0.0, 0.0, 0.0
+                        for i in range(3):
+                            along += rel[i] * xmat[box, 3 * i + b]
+                            err_a += abs(xmat[box, 3 * i + b]) * err_rel[i]
+                            err_s += abs(rel[i] * xmat[box, 3 * i + b])
+                        inside = _compare_lt(abs(along), size[box, b] * (1 - 1e-9),
+                                             err_a + tol * err_s)
+                        if inside == _FALSE:
+                            status = _FALSE
+                            break
+                        if inside == _UNSURE:
+                            status = _UNSURE
+                    if status == _FALSE:
+                        break
+                if status == _TRUE or status == _UNSURE:
+                    state[g] = status
+    for g in range(G):
+        if state[g] == _UNSURE:
+            return False
+        if state[g] == _TRUE:
+            in_view[g] = False
+    return True
+
+
+@compile_if_available
+def fill_silhouette(mask, support, dirs, u0, u1, v0, v1):
+    """``RayModel._silhouette_mask``'s fill of one mesh: within [u0, u1) x [v0, v1) of the
+    (H, W) bool ``mask``, sets the pixels (u, v) with u >= every bound of the directions with
+    d0 < 0 and u <= every bound of those with d0 > 0, bound = (support - d1 * v) / d0, as the
+    numpy code computes them (a NaN bound, as its max/min, selects nothing)."""
+    n = dirs.shape[1]
+    for row in range(v0, v1):
+        r = np.float64(row)
+        lo, hi = -np.inf, np.inf
+        for d in range(n):
+            d0 = dirs[0, d]
+            bound = (support[d] - dirs[1, d] * r) / d0
+            if d0 < 0 and lo == lo and (bound > lo or bound != bound):  # np.max: NaN wins
+                lo = bound
+            elif d0 > 0 and hi == hi and (bound < hi or bound != bound):
+                hi = bound
+        for col in range(u0, u1):
+            c = np.float64(col)
+            if c >= lo and c <= hi:
+                mask[row, col] = True
