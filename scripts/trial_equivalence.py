@@ -41,6 +41,10 @@ import yaml
 
 import shapegrasp_env  # noqa: F401  (registers the env ids)
 from shapegrasp_env.config import replace as config_replace
+from shapegrasp_env.evaluation.evaluate import (
+    add_procedural_classes_argument,
+    procedural_classes_from_args,
+)
 from shapegrasp_env.sim.arm import ArmConfig
 from shapegrasp_env.sim.placement import SettleError
 from shapegrasp_env.sim.scene import Scene, SceneConfig
@@ -64,6 +68,9 @@ def record(args: argparse.Namespace) -> dict:
     overrides = {}
     if args.procedural:
         overrides.update(procedural=args.procedural, procedural_seed=args.procedural_seed)
+    classes = procedural_classes_from_args(args)
+    if classes:
+        overrides["procedural_classes"] = classes
     if args.objects_dir:
         overrides["objects_dir"] = args.objects_dir
     if args.objects:
@@ -72,6 +79,8 @@ def record(args: argparse.Namespace) -> dict:
     base = env.unwrapped
     source = args.objects_dir or (f"procedural{args.procedural}" if args.procedural
                                   else "named")
+    if classes:
+        source += "_" + "_".join(classes)
     added, skipped = 0, []
     for seed in range(args.seed, args.seed + args.episodes):
         try:
@@ -280,6 +289,7 @@ def main(argv: list[str] | None = None) -> int:
     rec.add_argument("--procedural", type=int, default=0, help="N generated objects")
     rec.add_argument("--procedural-seed", type=int, default=0,
                      help="seed of the generated object set")
+    add_procedural_classes_argument(rec)
     rec.add_argument("--objects-dir", help="every .obj/.stl in DIR is one object (metres)")
     rec.add_argument("--objects", help="comma list of named objects (default: all)")
     rn = sub.add_parser("run", help="run every trial of a set")

@@ -228,3 +228,22 @@ def test_console_table_shows_the_run_totals(full_run: Path) -> None:
         if stats["attempts"]:
             line = next(x for x in table.splitlines() if x.strip().startswith(f"{strategy} "))
             assert line.split()[2:4] == [str(stats["attempts"]), str(stats["successes"])]
+
+
+def test_procedural_classes_flag_reaches_the_env_and_bad_lists_are_one_line_errors(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    common = ["--scenario", "table", "--policy", "descriptor", "--episodes", "1", "--seed", "0",
+              "--out", str(tmp_path / "run")]  # fmt: skip
+    args = build_parser().parse_args(
+        [*common, "--procedural", "20", "--procedural-classes", "blob, thin"])
+    kwargs = evaluate_mod.env_kwargs_from_args(args)
+    assert kwargs["procedural_classes"] == ("blob", "thin") and kwargs["procedural"] == 20
+    for extra, says in ((["--procedural", "5", "--procedural-classes", "blob,ball"],
+                         "unknown class(es) ['ball']"),
+                        (["--procedural-classes", "blob"], "give --procedural N too"),
+                        (["--procedural", "5", "--procedural-classes", ","], "is empty")):
+        assert main([*common, *extra]) == 2
+        err = capsys.readouterr().err
+        assert says in err and "Traceback" not in err
+    assert not (tmp_path / "run" / "episodes.jsonl").exists()

@@ -265,3 +265,33 @@ def test_generated_objects_settle_in_the_table_env_at_the_first_placement(
             assert placements[name] == 1, f"{name} needed {placements[name]} placements"
     finally:
         env.close()
+
+
+def test_procedural_classes_keep_only_those_objects_with_their_identity() -> None:
+    """``procedural_classes`` selects among the N generated objects: exactly those of the
+    classes asked for, the same objects (names, masses) in the same order, and episodes draw
+    only from them."""
+    everything = generate_objects(40, 21)
+    env = gym.make("shapegrasp_env:ShapeGrasp-Table-v0", fast=True, procedural=40,
+                   procedural_seed=21, procedural_classes=("blob", "thin"))  # fmt: skip
+    try:
+        pool = env.unwrapped.pool
+        expected = [o for o in everything if generated_class(o) in ("blob", "thin")]
+        assert pool.names == [o.name for o in expected] and len(expected) >= 4
+        assert [o.mass for o in pool.objects] == [o.mass for o in expected]
+        assert {generated_class(o) for o in pool.objects} == {"blob", "thin"}
+        for seed in range(3):
+            env.reset(seed=seed)
+            assert env.unwrapped._scene.object_bodies[0].split("_")[2] in ("blob", "thin")
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize(("kwargs", "says"), [
+    ({"procedural": 10, "procedural_classes": ("ball",)}, "unknown class"),
+    ({"procedural_classes": ("blob",)}, "needs procedural > 0"),
+    ({"procedural": 2, "procedural_seed": 21, "procedural_classes": ("blob",)}, "is empty"),
+])  # fmt: skip
+def test_bad_procedural_classes_are_errors_naming_the_problem(kwargs, says) -> None:
+    with pytest.raises(ValueError, match=says):
+        gym.make("shapegrasp_env:ShapeGrasp-Table-v0", fast=True, **kwargs)

@@ -20,6 +20,7 @@ from shapegrasp_env.config import (
     replace,
 )
 from shapegrasp_env.perception.config import PerceptionConfig
+from shapegrasp_env.sim.generator import CLASSES as GENERATED_CLASSES
 from shapegrasp_env.sim.sensor import SensorConfig
 
 SceneKind = Literal["tripod", "table", "clutter"]
@@ -37,6 +38,9 @@ class ScenarioConfig:
     objects: tuple[str, ...] = ()
     procedural: int = 0
     procedural_seed: int = 0
+    # Only the generated objects of these classes (``sim.generator.CLASSES``) among the
+    # `procedural` ones; empty: every class. Object i of a seed stays object i.
+    procedural_classes: tuple[str, ...] = ()
     objects_dir: str | None = None
     placement: Placement = "random"
     clutter_objects: int = 5  # paper, experiment C
@@ -54,6 +58,13 @@ class ScenarioConfig:
 
     def __post_init__(self) -> None:
         check_fields(self, _SCENARIO_RANGES)
+        unknown = sorted(set(self.procedural_classes) - set(GENERATED_CLASSES))
+        if unknown:
+            raise ConfigError.at("procedural_classes", f"unknown class(es) {unknown}; the "
+                                 f"generator's are {list(GENERATED_CLASSES)}")
+        if self.procedural_classes and self.procedural == 0:
+            raise ConfigError.at("procedural_classes", "needs procedural > 0 (it selects among "
+                                 "the generated objects)")
         if self.frames_per_viewpoint < 1:
             raise ConfigError.at(
                 "observe_s", f"{self.observe_s} s at sensor_hz={self.sensor_hz} gives no frame"

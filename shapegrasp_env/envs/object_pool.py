@@ -11,7 +11,7 @@ import numpy as np
 from shapegrasp_env.envs import clutter_layouts
 from shapegrasp_env.envs.config import ScenarioConfig
 from shapegrasp_env.sim import placement
-from shapegrasp_env.sim.generator import generate_objects
+from shapegrasp_env.sim.generator import generate_objects, generated_class
 from shapegrasp_env.sim.mesh_loader import load_objects_dir
 from shapegrasp_env.sim.object_spec import ObjectSpec
 from shapegrasp_env.sim.objects import (
@@ -46,6 +46,10 @@ class ObjectPool:
         elif config.procedural > 0:
             objs = generate_objects(config.procedural, config.procedural_seed)
             source = f"procedural:{config.procedural}@{config.procedural_seed}"
+            if config.procedural_classes:
+                wanted = set(config.procedural_classes)
+                objs = [o for o in objs if generated_class(o) in wanted]
+                source += ":" + ",".join(config.procedural_classes)
         elif config.objects:
             objs = [get_object(name) for name in config.objects]
             source = "named:" + ",".join(config.objects)

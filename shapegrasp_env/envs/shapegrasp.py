@@ -595,7 +595,8 @@ _COMMON_DOC = """
     the learning configuration (0.6 s observation at 5 Hz instead of 3 s at 10 Hz, same
     physics). Any field of
     ``shapegrasp_env.envs.config.ScenarioConfig`` can be overridden: ``objects``,
-    ``procedural``, ``procedural_seed``, ``objects_dir``, ``placement``, ``n_viewpoints``,
+    ``procedural``, ``procedural_seed``, ``procedural_classes`` (e.g. ``("blob",)``: only
+    those generated classes), ``objects_dir``, ``placement``, ``n_viewpoints``,
     ``slots_per_strategy``, ``observe_s``, ``sensor_hz``, ``hold_s``, ``sensor={...}``,
     ``perception={...}`` (e.g. ``perception={"refine": {"enabled": False}}`` for the ablation).
     ``reset(seed=..., options={"object": name, "placement": "upright"|"lying"|"random",

@@ -26,7 +26,10 @@ from shapegrasp_env.envs.candidates import CANDIDATE_FEATURES, STRATEGIES
 from shapegrasp_env.envs.config import scenario_config
 from shapegrasp_env.evaluation import collection
 from shapegrasp_env.evaluation.backends import BACKENDS, JobFailure, map_unordered
-from shapegrasp_env.evaluation.evaluate import env_kwargs_from_args
+from shapegrasp_env.evaluation.evaluate import (
+    add_procedural_classes_argument,
+    env_kwargs_from_args,
+)
 from shapegrasp_env.evaluation.provenance import run_provenance
 from shapegrasp_env.evaluation.runlock import LOCK_FILE, run_lock
 from shapegrasp_env.evaluation.runner import ENV_IDS, make_env
@@ -192,6 +195,7 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     src.add_argument("--procedural", type=int, metavar="N", help="N generated objects")
     p.add_argument("--procedural-seed", type=int, default=0,
                    help="seed of the generated object set (default 0)")
+    add_procedural_classes_argument(p)
     p.add_argument("--episodes", type=int, required=True)
     p.add_argument("--seed", type=int, required=True, help="base seed; episode i uses seed+i")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
@@ -292,5 +296,7 @@ def _label(args: argparse.Namespace) -> str:
     if args.objects_dir:
         return Path(args.objects_dir).name
     if args.procedural:
-        return f"generated ({args.procedural} objects, set seed {args.procedural_seed})"
+        classes = f", {args.procedural_classes} only" if args.procedural_classes else ""
+        return (f"generated ({args.procedural} objects, set seed {args.procedural_seed}"
+                f"{classes})")
     return "named" if not args.objects else args.objects

@@ -72,6 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="N generated objects")
     p.add_argument("--procedural-seed", type=SEED, default=0,
                    help="seed of the generated object set (default 0)")
+    add_procedural_classes_argument(p)
     p.add_argument("--episodes", type=POSITIVE_INT, required=True)
     p.add_argument("--seed", type=SEED, required=True,
                    help="base seed (>= 0); episode i uses seed+i")
@@ -106,6 +107,36 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def add_procedural_classes_argument(p: argparse.ArgumentParser) -> None:
+    """``--procedural-classes``: a comma list of generator classes (with ``--procedural``)."""
+    from shapegrasp_env.sim.generator import CLASSES
+
+    p.add_argument("--procedural-classes", metavar="CLASS,CLASS",
+                   help="only the generated objects of these classes among the N "
+                   f"(one or more of {', '.join(CLASSES)}; default: all)")
+
+
+def procedural_classes_from_args(args: argparse.Namespace) -> tuple[str, ...]:
+    """The classes ``--procedural-classes`` names (empty: not given); ValueError for an
+    unknown class, an empty list, or the flag without ``--procedural``."""
+    from shapegrasp_env.sim.generator import CLASSES
+
+    text = getattr(args, "procedural_classes", None)
+    if text is None:
+        return ()
+    classes = tuple(c.strip() for c in text.split(",") if c.strip())
+    if not classes:
+        raise ValueError("--procedural-classes is empty")
+    unknown = sorted(set(classes) - set(CLASSES))
+    if unknown:
+        raise ValueError(f"--procedural-classes: unknown class(es) {unknown}; the generator's "
+                         f"are {', '.join(CLASSES)}")
+    if not getattr(args, "procedural", None):
+        raise ValueError("--procedural-classes selects among generated objects: give "
+                         "--procedural N too")
+    return classes
+
+
 def env_kwargs_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """The env overrides a command line asks for (only those given, so defaults stay visible)."""
     kwargs: dict[str, Any] = {}
@@ -125,6 +156,9 @@ def env_kwargs_from_args(args: argparse.Namespace) -> dict[str, Any]:
             raise ValueError(f"--procedural must be >= 1, got {args.procedural}")
         kwargs["procedural"] = args.procedural
         kwargs["procedural_seed"] = args.procedural_seed
+    classes = procedural_classes_from_args(args)
+    if classes:
+        kwargs["procedural_classes"] = classes
     if args.hold_s is not None:
         kwargs["hold_s"] = args.hold_s
     if args.placement:
