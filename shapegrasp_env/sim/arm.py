@@ -107,12 +107,13 @@ def solve_ik(scene, world_T_target: np.ndarray, site: str = "palm",
     jacp = np.zeros((3, m.nv))
     jacr = np.zeros((3, m.nv))
     # per-iteration buffers; the same operations as pose_error / np.linalg (same numbers; J
-    # stays a fresh array: J @ J.T on a reused 6x6 buffer differed from it in the last bit)
+    # stays a fresh array: J @ J.T on a reused 6x6 buffer differed from it in the last bit, and so
+    # did J stacked from slices of jacp/jacr instead of the index-array copies: keep them)
     err, quats = np.empty(6), np.empty((3, 4))
     reg = 1e-3 * np.eye(6)
     qt, qc, qe = quats
     mujoco.mju_mat2Quat(qt, np.ascontiguousarray(T[:3, :3]).ravel())
-    p_target, dofs, qadr = T[:3, 3], scene.arm_dofadr, scene.arm_qadr
+    p_target, dofs, qslice = T[:3, 3], scene.arm_dofadr, _as_slice(scene.arm_qadr)
     err_p, err_r = err[:3], err[3:]
     site_xpos, site_xmat = d.site_xpos[site_id], d.site_xmat[site_id]
     best, best_dist = None, math.inf
@@ -123,7 +124,7 @@ def solve_ik(scene, world_T_target: np.ndarray, site: str = "palm",
         q = np.clip(np.asarray(seed, dtype=float), lo, hi)
         best_err, stalled = math.inf, 0
         for _ in range(max_iter):
-            d.qpos[qadr] = q
+            d.qpos[qslice] = q
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)
             np.subtract(p_target, site_xpos, out=err_p)
@@ -148,10 +149,10 @@ def solve_ik(scene, world_T_target: np.ndarray, site: str = "palm",
                 break
             mujoco.mj_jacSite(m, d, jacp, jacr, site_id)
             J = np.vstack([jacp[:, dofs], jacr[:, dofs]])
-            np.clip(err_p, -0.2, 0.2, out=err_p)
-            np.clip(err_r, -0.5, 0.5, out=err_r)
+            _clip(err_p, -0.2, 0.2, out=err_p)
+            _clip(err_r, -0.5, 0.5, out=err_r)
             dq = J.T @ _solve(J @ J.T + reg, err)
-            q = np.clip(q + dq, lo, hi)
+            q = _clip(q + dq, lo, hi)
     return best
 
 
@@ -189,6 +190,8 @@ def _lapack(name: str, signature: str, fallback: Callable) -> Callable:
 
 
 _inv = _lapack("inv", "d->d", np.linalg.inv)
+_clip = (np._core if hasattr(np, "_core") else np.core).umath.clip
+"""The ufunc ``np.clip`` calls (the same numbers, without the wrapper's dispatch)."""
 _solve = _lapack("solve1", "dd->d", np.linalg.solve)  # matrix, vector
 
 
@@ -212,6 +215,19 @@ class ArmController:
         self._kp = self._kd = np.zeros(6)
         # diagonal of the CSR mass matrix data.M: last entry of each (lower-triangular) row
         self._mdiag = (m.M_rowadr + m.M_rownnz - 1)[scene.arm_dofadr]
+        # per-period constants and views, so that the law allocates and looks up little: the
+        # arm's dofs / actuators as a slice where they are contiguous (the usual case: the same
+        # elements as the index arrays), views of the state rows the law reads
+        self._dofs = _as_slice(scene.arm_dofadr)
+        self._acts = _as_slice(scene.arm_act)
+        self._views_of: tuple | None = None
+        self._R = np.zeros((3, 3))  # the target rotation, C-contiguous for mju_mat2Quat
+        self._R9 = self._R.reshape(9)
+        self._e_p, self._e_r = self._e[:3], self._e[3:]
+        self._qt, self._qc, self._qe = self._quats
+        self._kpe, self._kdv = np.zeros(6), np.zeros(6)
+        self._Td_of: np.ndarray | None = None
+        self._qt_of: bytes | None = None  # the target rotation _qt was computed from
         self.mode = "joint"
         self.q_d = scene.arm_q
         self.qd_d = np.zeros(6)
@@ -230,7 +246,8 @@ class ArmController:
 
     def update(self) -> None:
         """Compute and write the arm torques for the current state and target."""
-        s, m, d = self.scene, self.scene.model, self.scene.data
+        s = self.scene
+        d = s.data
         if self.mode == "joint":
             cfg = self.config
             q = d.qpos[s.arm_qadr]
@@ -239,27 +256,37 @@ class ArmController:
             Mdiag = d.M[self._mdiag]
             tau = Mdiag * (w * w * (self.q_d - q) + 2.0 * cfg.damping_ratio * w * (self.qd_d - qd))
         else:
-            tau = self._task_torques(m, d, s.palm_site)[s.arm_dofadr]
-        d.ctrl[s.arm_act] = tau
+            tau = self._task_torques(s.model, d, s.palm_site)[self._dofs]
+        d.ctrl[self._acts] = tau
 
     def _task_torques(self, m: mujoco.MjModel, d: mujoco.MjData, site: int) -> np.ndarray:
         """``J^T Lambda (kp e - kd v)`` over all dofs, on preallocated buffers (the same
         operations, in the same order, as ``pose_error`` and the formula: identical numbers)."""
+        views = self._views_of
+        if views is None or views[0] is not d or views[1] != site:
+            views = self._views_of = (d, site, d.site_xpos[site], d.site_xmat[site], d.qvel)
+        _, _, xpos, xmat, qvel = views
         J, Minv_JT = self._J, self._Minv_JT
         mujoco.mj_jacSite(m, d, self._jacp, self._jacr, site)
         mujoco.mj_solveM(m, d, Minv_JT, J)
         Lam = _inv(J @ Minv_JT.T + self._reg)
-        e, quats, T_d = self._e, self._quats, self.T_d
-        np.subtract(T_d[:3, 3], d.site_xpos[site], out=e[:3])
-        qt, q, qe = quats[0], quats[1], quats[2]
-        mujoco.mju_mat2Quat(qt, np.ascontiguousarray(T_d[:3, :3]).ravel())
-        mujoco.mju_mat2Quat(q, d.site_xmat[site])
+        T_d = self.T_d
+        if T_d is not self._Td_of:  # views of the target (they follow in-place changes)
+            self._Td_p, self._Td_R, self._Td_of = T_d[:3, 3], T_d[:3, :3], T_d
+        e, qt, q, qe = self._e, self._qt, self._qc, self._qe
+        np.subtract(self._Td_p, xpos, out=self._e_p)
+        R_bytes = self._Td_R.tobytes()
+        if R_bytes != self._qt_of:  # the target quaternion of the same 9 numbers is the same
+            np.copyto(self._R, self._Td_R)
+            mujoco.mju_mat2Quat(qt, self._R9)
+            self._qt_of = R_bytes
+        mujoco.mju_mat2Quat(q, xmat)
         mujoco.mju_negQuat(q, q)
         mujoco.mju_mulQuat(qe, qt, q)
         if qe[0] < 0:
             qe *= -1.0
-        mujoco.mju_quat2Vel(e[3:], qe, 1.0)
-        v = J @ d.qvel
+        mujoco.mju_quat2Vel(self._e_r, qe, 1.0)
+        v = J @ qvel
         if self._gains_for != self.stiffness_scale:
             cfg, k = self.config, self.stiffness_scale
             wp = 2.0 * math.pi * cfg.task_freq_hz
@@ -267,8 +294,21 @@ class ArmController:
             self._kp = np.array([wp * wp] * 3 + [wr * wr] * 3) * k
             self._kd = 2.0 * cfg.damping_ratio * np.sqrt(self._kp)
             self._gains_for = k
-        F = Lam @ (self._kp * e - self._kd * v)
+        kpe, kdv = self._kpe, self._kdv
+        np.multiply(self._kp, e, out=kpe)
+        np.multiply(self._kd, v, out=kdv)
+        np.subtract(kpe, kdv, out=kpe)
+        F = Lam @ kpe
         return J.T @ F
+
+
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """``index`` as the equivalent slice where it is a run of consecutive ids, else itself."""
+    index = np.asarray(index)
+    if index.ndim == 1 and len(index) and np.array_equal(
+            index, np.arange(index[0], index[0] + len(index))):
+        return slice(int(index[0]), int(index[0]) + len(index))
+    return index
 
 
 def min_jerk(s: float) -> tuple[float, float]:
@@ -308,13 +348,13 @@ def run_control(scene, arm: ArmController, duration: float,
     loop early by returning True, in which case True is returned. The scene's step observer
     (``set_step_observer``), if any, sees the state after each period."""
     n = max(1, math.ceil(duration / arm.dt - 1e-9))
-    m, d = scene.model, scene.data
     observer = getattr(scene, "step_observer", None)
+    step, update, nsub = physics.Stepper(scene.model, scene.data), arm.update, arm.nsub
     for _ in range(n):
         if each_step is not None and each_step():
             return True
-        arm.update()
-        physics.step(m, d, arm.nsub)
+        update()
+        step(nsub)
         if observer is not None:
             observer.after_step(scene)
     return False

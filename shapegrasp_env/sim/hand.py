@@ -135,6 +135,7 @@ class HandController:
                 outer_qadr=int(model.joint(f"{f}_outer").qposadr[0]),
                 outer_max=float(model.joint(f"{f}_outer").range[1]),
             )
+        self._finger_list = list(self.fingers.values())
         f1 = self.fingers["f1"]
 
         def stall_lag(act: int) -> float:  # lag beyond which a saturated servo can't follow
@@ -198,21 +199,32 @@ class HandController:
         cfg, d = self.config, self.data
         step = math.pi / cfg.spread_time_s * dt
         self.spread_target += max(-step, min(step, self._spread_goal - self.spread_target))
-        act = self.data.act
-        for f in self.fingers.values():
-            if f.state == FingerState.OPEN:  # motor to the preshape's finger position
-                f.inner_speed = self._speed_to(f.open_target, act[f.inner_actadr], dt)
-                f.outer_speed = self._speed_to(cfg.coupling * f.open_target,
-                                               act[f.outer_actadr], dt)
+        # this period's readings as Python floats (the same values; reads only, nothing below
+        # writes act, actuator_force or qpos)
+        act = d.act.tolist()
+        fingers = self._finger_list
+        v = cfg.close_speed
+        for f in fingers:
+            if f.state is _OPEN:  # motor to the preshape's finger position (_speed_to)
+                f.inner_speed = max(-v, min(v, (f.open_target - act[f.inner_actadr]) / dt))
+                f.outer_speed = max(-v, min(v, (cfg.coupling * f.open_target
+                                                - act[f.outer_actadr]) / dt))
         if self._close_start is not None:
-            ramp = min(1.0, (d.time - self._close_start + dt) / cfg.speed_ramp_s)
-            force, act, q = d.actuator_force, d.act, d.qpos
-            for f in self.fingers.values():
-                if f.state == FingerState.ENGAGED:
+            now = d.time
+            ramp = min(1.0, (now - self._close_start + dt) / cfg.speed_ramp_s)
+            lag = self._outer_stall_lag
+            force = q = None  # read once a finger needs them (none does once all stopped)
+            for f in fingers:
+                state = f.state
+                if state is not _ENGAGED and state is not _BROKEN:
+                    continue
+                if q is None:
+                    force, q = d.actuator_force.tolist(), d.qpos.tolist()
+                if state is _ENGAGED:
                     if force[f.inner_act] >= cfg.breakaway_torque:
-                        f.state = FingerState.BROKEN  # clutch slips; the worm holds the inner link
-                        f.breakaway_time = d.time
-                    elif act[f.outer_actadr] - q[f.outer_qadr] > self._outer_stall_lag:
+                        f.state = state = _BROKEN  # clutch slips; the worm holds the inner link
+                        f.breakaway_time = now
+                    elif act[f.outer_actadr] - q[f.outer_qadr] > lag:
                         self._stop(f, FingerState.STALLED)  # tip blocked while coupled
                     else:
                         f.inner_speed = cfg.close_speed * ramp
@@ -220,9 +232,9 @@ class HandController:
                         f.outer_speed = 0.0 if at_outer_limit else cfg.coupling * f.inner_speed
                         if act[f.inner_actadr] >= self._inner_motor_max:
                             self._stop(f, FingerState.AT_LIMIT)
-                if f.state == FingerState.BROKEN:
+                if state is _BROKEN:
                     f.inner_speed = 0.0
-                    if act[f.outer_actadr] - q[f.outer_qadr] > self._outer_stall_lag:
+                    if act[f.outer_actadr] - q[f.outer_qadr] > lag:
                         self._stop(f, FingerState.STALLED)
                     elif act[f.outer_actadr] >= f.outer_max:
                         self._stop(f, FingerState.AT_LIMIT)
@@ -243,9 +255,12 @@ class HandController:
     def _write(self) -> None:
         ctrl = self.data.ctrl
         ctrl[self.spread_act] = self.spread_target
-        for f in self.fingers.values():
+        for f in self._finger_list:
             ctrl[f.inner_act] = f.inner_speed
             ctrl[f.outer_act] = f.outer_speed
+
+
+_OPEN, _ENGAGED, _BROKEN = FingerState.OPEN, FingerState.ENGAGED, FingerState.BROKEN
 
 
 def finger_joint_positions(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:

@@ -52,6 +52,31 @@ def step(model: mujoco.MjModel, data: mujoco.MjData, nstep: int = 1) -> None:
         raise SimulationError(
             f"simulation was reset (time went from {t0:.3f}s to {data.time:.3f}s)")
     # the common case in a few microseconds; check_state names what went wrong
-    if (data.warning.number.any() or not math.isfinite(data.qpos.sum())
-            or not math.isfinite(data.qvel.sum())):
+    if (_count_nonzero(data.warning.number) or not math.isfinite(_sum(data.qpos))
+            or not math.isfinite(_sum(data.qvel))):
         check_state(model, data)
+
+
+_count_nonzero, _sum = np.count_nonzero, np.add.reduce
+
+
+class Stepper:
+    """``step`` for one ``MjData``, many times (a control loop): the same physics call and
+    checks, with the views of the warning counters and the state looked up once."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        self.model, self.data = model, data
+        self._warnings, self._qpos, self._qvel = data.warning.number, data.qpos, data.qvel
+
+    def __call__(self, nstep: int = 1) -> None:
+        data = self.data
+        t0 = data.time
+        mujoco.mj_step(self.model, data, nstep)  # looked up per call (wrappers may patch it)
+        if data.time < t0:
+            raise SimulationError(
+                f"simulation was reset (time went from {t0:.3f}s to {data.time:.3f}s)")
+        # one test for both sums: not finite when either is not (or, both finite, their sum
+        # overflows: then check_state finds nothing and returns, as step would not raise)
+        if _count_nonzero(self._warnings) or not math.isfinite(_sum(self._qpos)
+                                                               + _sum(self._qvel)):
+            check_state(self.model, data)

@@ -117,6 +117,8 @@ class Scene:
         # boolean lookups over geom ids for the per-step contact checks (cheaper than np.isin)
         self.is_hand_geom = np.zeros(m.ngeom, dtype=bool)
         self.is_hand_geom[self.hand_geoms] = True
+        self.is_robot_geom = np.zeros(m.ngeom, dtype=bool)
+        self.is_robot_geom[self.robot_geoms] = True
         self.is_object_geom = {name: np.isin(np.arange(m.ngeom), geoms)
                                for name, geoms in self.object_geoms.items()}
         self.adhesion_act = m.actuator("tripod_adhesion").id if kind == "tripod" else None

@@ -250,12 +250,14 @@ def _trial(scene, T_pg: np.ndarray, preshape: str, config: TrialConfig, obj: str
     arm_touched = [False]
     arm_geoms = scene.robot_geoms[~np.isin(scene.model.geom_bodyid[scene.robot_geoms],
                                            list(scene.hand_bodies))]
+    is_arm_geom = np.zeros(scene.model.ngeom, dtype=bool)
+    is_arm_geom[arm_geoms] = True
 
     peak_force = [0.0]
 
     def watch_touch() -> None:
         touched[0] = touched[0] or _robot_touching(scene)
-        arm_touched[0] = arm_touched[0] or _robot_touching(scene, arm_geoms)
+        arm_touched[0] = arm_touched[0] or _robot_touching(scene, lookup=is_arm_geom)
         peak_force[0] = max(peak_force[0], _hand_contact_force(scene))
 
     arm_mod.announce_phase(scene, "approach")
@@ -424,9 +426,10 @@ def _first_hand_contact(scene, obj: str | None, ignore_object: bool = False) -> 
     n = d.ncon
     if n == 0:
         return None
-    geoms = d.contact.geom[:n]
-    active = d.contact.efc_address[:n] >= 0
-    on_hand = np.isin(geoms, scene.hand_geoms) & active[:, None]
+    contact = d.contact
+    geoms = contact.geom[:n]
+    active = contact.efc_address[:n] >= 0
+    on_hand = scene.is_hand_geom[geoms] & active[:, None]
     hits = [int(geoms[c, 1 - side]) for c, side in zip(*np.nonzero(on_hand), strict=True)]
     if not hits:
         return None
@@ -451,15 +454,18 @@ def _first_hand_contact(scene, obj: str | None, ignore_object: bool = False) -> 
 def _hand_contact_force(scene) -> float:
     """Largest normal force (N) of an active contact between a hand geom and a non-robot geom."""
     d, m = scene.data, scene.model
+    n = d.ncon
+    if n == 0:
+        return 0.0
+    contact = d.contact
+    geom = contact.geom[:n]
+    on_hand = scene.is_hand_geom[geom]
+    other = np.where(on_hand[:, 0], geom[:, 1], geom[:, 0])  # the geom that is not the hand's
+    wanted = ((contact.efc_address[:n] >= 0) & (on_hand[:, 0] != on_hand[:, 1])
+              & ~scene.is_robot_geom[other])
     best = 0.0
     wrench = np.zeros(6)
-    for c in range(d.ncon):
-        if d.contact.efc_address[c] < 0:
-            continue
-        g1, g2 = d.contact.geom[c]
-        hand1, hand2 = g1 in scene.hand_geoms, g2 in scene.hand_geoms
-        if hand1 == hand2 or (g2 if hand1 else g1) in scene.robot_geoms:
-            continue
+    for c in np.flatnonzero(wanted).tolist():  # in contact order, as a loop over all of them
         mujoco.mj_contactForce(m, d, c, wrench)
         best = max(best, float(wrench[0]))
     return best
@@ -525,11 +531,18 @@ def _touching_environment(scene, geoms: np.ndarray) -> np.ndarray:
     return out
 
 
-def _robot_touching(scene, geoms: np.ndarray | None = None) -> bool:
-    """Whether any of ``geoms`` (default: every robot geom) is in contact with anything."""
+def _robot_touching(scene, geoms: np.ndarray | None = None,
+                    lookup: np.ndarray | None = None) -> bool:
+    """Whether any of ``geoms`` (default: every robot geom) is in contact with anything;
+    ``lookup``: the same as a boolean array over geom ids (what a per-step check passes)."""
     d = scene.data
     n = d.ncon
     if n == 0:
         return False
-    geoms = scene.robot_geoms if geoms is None else geoms
-    return bool(np.isin(d.contact.geom[:n], geoms).any())
+    if lookup is None:
+        if geoms is None:
+            lookup = scene.is_robot_geom
+        else:
+            lookup = np.zeros(scene.model.ngeom, dtype=bool)
+            lookup[geoms] = True
+    return bool(np.count_nonzero(lookup[d.contact.geom[:n]]))
