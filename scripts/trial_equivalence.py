@@ -20,7 +20,8 @@ saved model, so a replay needs no perception and is immune to perception changes
 ``record`` calls may write into one set (cases are appended). ``run`` sets ``opt.timestep``
 of the saved model (compile-time nothing else depends on it) and the arm's control rate;
 ``--option KEY=VALUE`` sets a MuJoCo solver option of it (e.g. ``impratio=10``: the friction
-impedance of the scenes before 2026-12-15).
+impedance of the scenes before 2026-12-15), ``--hand KEY=VALUE`` a field of the hand
+controller's ``HandConfig`` (e.g. ``breakaway_torque=1.2``).
 Exit status 0; 2 with a one-line message on bad input.
 """
 
@@ -46,6 +47,7 @@ from shapegrasp_env.evaluation.evaluate import (
     procedural_classes_from_args,
 )
 from shapegrasp_env.sim.arm import ArmConfig
+from shapegrasp_env.sim.hand import HandConfig
 from shapegrasp_env.sim.placement import SettleError
 from shapegrasp_env.sim.scene import Scene, SceneConfig
 from shapegrasp_env.sim.trial import TrialConfig, run_grasp_trial
@@ -128,9 +130,12 @@ def run(args: argparse.Namespace) -> dict:
         cases = cases[: args.limit]
     states = np.load(root / "states.npz")
     overrides = trial_overrides(args.trial or [])
+    hand = replace(HandConfig(), **hand_overrides(args.hand or []))
     options = solver_options(args.option or [])
     arm = ArmConfig() if args.control_hz is None else ArmConfig(control_hz=args.control_hz)
-    scene_cfg = SceneConfig() if args.timestep is None else SceneConfig(timestep=args.timestep)
+    scene_cfg = SceneConfig(hand=hand)
+    if args.timestep is not None:
+        scene_cfg = replace(scene_cfg, timestep=args.timestep)
     models: dict[str, mujoco.MjModel] = {}
     rows: dict[str, list] = {k: [] for k in ("key", "outcome", "lift", "sim_s", "cpu_s")}
     finals, details = [], []
@@ -191,14 +196,26 @@ def trial_overrides(items: list[str]) -> dict:
     """``KEY=VALUE`` strings (``--trial``) as ``TrialConfig`` fields, each value read as YAML
     (``false``, ``1.0``, ``stop``) and checked by the config loader (type, range); ValueError
     naming an unknown key or a bad value."""
-    known = sorted({f.name for f in fields(TrialConfig)} - {"arm", "record"})
+    return _config_overrides(items, "--trial", TrialConfig(), exclude={"arm", "record"})
+
+
+def hand_overrides(items: list[str]) -> dict:
+    """``KEY=VALUE`` strings (``--hand``) as ``HandConfig`` fields (the TorqueSwitch and motor
+    settings the hand controller reads: they are not in the saved model), checked likewise."""
+    return _config_overrides(items, "--hand", HandConfig())
+
+
+def _config_overrides(items: list[str], flag: str, base, exclude=frozenset()) -> dict:
+    """The fields of dataclass ``base`` that ``KEY=VALUE`` strings of ``flag`` set, each value
+    read as YAML and the result checked by the config loader."""
+    known = sorted({f.name for f in fields(base)} - set(exclude))
     values = {}
-    for item, key, text in _key_values(items, "--trial", known):
+    for item, key, text in _key_values(items, flag, known):
         try:
             values[key] = yaml.safe_load(text)
         except yaml.YAMLError:
-            raise ValueError(f"--trial {item!r}: {text!r} is not a YAML value") from None
-    checked = config_replace(TrialConfig(), values, path="--trial")
+            raise ValueError(f"{flag} {item!r}: {text!r} is not a YAML value") from None
+    checked = config_replace(base, values, path=flag)
     return {key: getattr(checked, key) for key in values}
 
 
@@ -305,6 +322,9 @@ def main(argv: list[str] | None = None) -> int:
     rn.add_argument("--trial", action="append", metavar="KEY=VALUE",
                     help="a TrialConfig field for every trial (repeatable), e.g. "
                          "--trial guarded=false --trial approach_s=1.0")
+    rn.add_argument("--hand", action="append", metavar="KEY=VALUE",
+                    help="a HandConfig field for every trial (repeatable), e.g. "
+                         "--hand breakaway_torque=1.2")
     rn.add_argument("--option", action="append", metavar="KEY=VALUE",
                     help="a MuJoCo solver option of every saved model (repeatable), e.g. "
                          "--option noslip_iterations=10 (one of: "

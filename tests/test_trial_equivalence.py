@@ -1,6 +1,6 @@
 """``scripts/trial_equivalence.py``: a recorded trial set replays bit for bit, and replays under
-another trial protocol (``--trial KEY=VALUE``) or solver option (``--option KEY=VALUE``) for
-what it changes."""
+another trial protocol (``--trial KEY=VALUE``), solver option (``--option KEY=VALUE``) or hand
+setting (``--hand KEY=VALUE``) for what it changes."""
 
 from __future__ import annotations
 
@@ -49,6 +49,12 @@ def test_a_replay_is_bitwise_the_same_and_another_protocol_changes_the_trial(
     assert not np.array_equal(first["final"], softer["final"], equal_nan=True)
     same = _run(trial_set, tmp_path / "e.npz", "--option", "impratio=100")
     assert np.array_equal(first["final"], same["final"], equal_nan=True)
+    # a hand controller setting: the clutch slipping on the fingers' own free-motion load
+    # (premature breakaway) ends elsewhere; the default value given explicitly changes nothing
+    weak = _run(trial_set, tmp_path / "f.npz", "--hand", "breakaway_torque=0.01")
+    assert not np.array_equal(first["final"], weak["final"], equal_nan=True)
+    default = _run(trial_set, tmp_path / "g.npz", "--hand", "breakaway_torque=0.8")
+    assert np.array_equal(first["final"], default["final"], equal_nan=True)
 
 
 def test_bad_trial_overrides_are_one_line_errors(trial_set: Path, tmp_path: Path,
@@ -57,6 +63,11 @@ def test_bad_trial_overrides_are_one_line_errors(trial_set: Path, tmp_path: Path
                 "approach_s=[1"):
         code = _module().main(["run", "--set", str(trial_set), "--out",
                                str(tmp_path / "x.npz"), "--trial", bad])
+        err = capsys.readouterr().err
+        assert code == 2 and err.startswith("trial_equivalence:") and err.count("\n") == 1, bad
+    for bad in ("nope=1", "breakaway_torque=-1", "breakaway_torque=abc", "stall_margin=1.0"):
+        code = _module().main(["run", "--set", str(trial_set), "--out",
+                               str(tmp_path / "x.npz"), "--hand", bad])
         err = capsys.readouterr().err
         assert code == 2 and err.startswith("trial_equivalence:") and err.count("\n") == 1, bad
     for bad in ("timestep=0.001", "impratio=0", "noslip_iterations=1.5", "iterations=-1",
