@@ -164,6 +164,19 @@ def test_bad_training_configs_are_rejected(tmp_path: Path) -> None:
         from_mapping(TrainConfig, {"train_objects": {"hold_s": 1.0}})
 
 
+def test_training_objects_can_be_one_generated_class() -> None:
+    from shapegrasp_env.envs.view import pool_names
+    from shapegrasp_env.sim.generator import generate_objects, generated_class
+
+    config = from_mapping(TrainConfig, {"train_objects": {
+        "procedural": 40, "procedural_seed": 21, "procedural_classes": ["blob"]}})
+    kwargs = config.env_kwargs("train")
+    assert kwargs["procedural_classes"] == ("blob",)
+    blobs = [o.name for o in generate_objects(40, 21) if generated_class(o) == "blob"]
+    assert pool_names("table", **{k: kwargs[k] for k in ("procedural", "procedural_seed",
+                                                          "procedural_classes")}) == blobs
+
+
 def test_train_fraction_trains_on_nested_object_subsets_and_keeps_validation(
         tmp_path: Path) -> None:
     """Learning curves: a smaller share's training objects are inside every larger share's,

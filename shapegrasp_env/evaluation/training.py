@@ -110,6 +110,10 @@ def _check_range(path: str, value: float, low: float | None = None, high: float 
         raise ConfigError(f"{path} must be <= {high}, got {value}")
 
 
+OBJECT_KEYS = ("objects", "procedural", "procedural_seed", "procedural_classes", "objects_dir")
+"""The env kwargs ``train_objects`` / ``eval_objects`` may hold: the object set, nothing else."""
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """What ``train.py`` trains; YAML presets in configs/train_*.yaml override it."""
@@ -158,10 +162,10 @@ class TrainConfig:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
         for name in ("train_objects", "eval_objects"):
             objects = getattr(self, name)
-            bad = set(objects) - {"objects", "procedural", "procedural_seed", "objects_dir"}
+            bad = set(objects) - set(OBJECT_KEYS)
             if bad:
-                raise ConfigError(f"{name}: only objects/procedural/procedural_seed/objects_dir "
-                                  f"choose objects, got {sorted(bad)}")
+                raise ConfigError(f"{name}: only {'/'.join(OBJECT_KEYS)} choose objects, got "
+                                  f"{sorted(bad)}")
             # the env reads procedural: 0 as "not procedural" and would fall back silently
             # to the named objects (the evaluation set)
             if "procedural" in objects and not (
@@ -198,8 +202,9 @@ class TrainConfig:
     def env_kwargs(self, split: Literal["train", "eval"]) -> dict[str, Any]:
         objects = self.train_objects if split == "train" else self.eval_objects
         kwargs = {**self.env, **objects}
-        if "objects" in kwargs:
-            kwargs["objects"] = tuple(kwargs["objects"])
+        for key in ("objects", "procedural_classes"):
+            if key in kwargs:
+                kwargs[key] = tuple(kwargs[key])
         return kwargs
 
 
