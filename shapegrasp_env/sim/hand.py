@@ -205,7 +205,8 @@ class HandController:
         fingers = self._finger_list
         v = cfg.close_speed
         for f in fingers:
-            if f.state is _OPEN:  # motor to the preshape's finger position (_speed_to)
+            if f.state is _OPEN:  # motor to the preshape's finger position within dt, at
+                # most close_speed
                 f.inner_speed = max(-v, min(v, (f.open_target - act[f.inner_actadr]) / dt))
                 f.outer_speed = max(-v, min(v, (cfg.coupling * f.open_target
                                                 - act[f.outer_actadr]) / dt))
@@ -241,11 +242,6 @@ class HandController:
                     else:
                         f.outer_speed = cfg.outer_speed
         self._write()
-
-    def _speed_to(self, target: float, position: float, dt: float) -> float:
-        """Motor speed that reaches ``target`` within ``dt`` without exceeding close_speed."""
-        v = self.config.close_speed
-        return max(-v, min(v, (target - position) / dt))
 
     def _stop(self, f: _Finger, state: FingerState) -> None:
         f.state = state

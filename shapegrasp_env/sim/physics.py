@@ -46,18 +46,7 @@ def step(model: mujoco.MjModel, data: mujoco.MjData, nstep: int = 1) -> None:
     Raises ``SimulationError``; the time check also catches an auto-reset in models that
     did not disable it.
     """
-    t0 = data.time
-    mujoco.mj_step(model, data, nstep)
-    if data.time < t0:
-        raise SimulationError(
-            f"simulation was reset (time went from {t0:.3f}s to {data.time:.3f}s)")
-    # the common case in a few microseconds; check_state names what went wrong
-    if (_count_nonzero(data.warning.number) or not math.isfinite(_sum(data.qpos))
-            or not math.isfinite(_sum(data.qvel))):
-        check_state(model, data)
-
-
-_count_nonzero, _sum = np.count_nonzero, np.add.reduce
+    _step_checked(model, data, nstep, data.warning.number, data.qpos, data.qvel)
 
 
 class Stepper:
@@ -69,14 +58,22 @@ class Stepper:
         self._warnings, self._qpos, self._qvel = data.warning.number, data.qpos, data.qvel
 
     def __call__(self, nstep: int = 1) -> None:
-        data = self.data
-        t0 = data.time
-        mujoco.mj_step(self.model, data, nstep)  # looked up per call (wrappers may patch it)
-        if data.time < t0:
-            raise SimulationError(
-                f"simulation was reset (time went from {t0:.3f}s to {data.time:.3f}s)")
-        # one test for both sums: not finite when either is not (or, both finite, their sum
-        # overflows: then check_state finds nothing and returns, as step would not raise)
-        if _count_nonzero(self._warnings) or not math.isfinite(_sum(self._qpos)
-                                                               + _sum(self._qvel)):
-            check_state(self.model, data)
+        _step_checked(self.model, self.data, nstep, self._warnings, self._qpos, self._qvel)
+
+
+def _step_checked(model: mujoco.MjModel, data: mujoco.MjData, nstep: int,
+                  warnings: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
+    """``step`` given the views of ``data``'s warning counters, qpos and qvel."""
+    t0 = data.time
+    mujoco.mj_step(model, data, nstep)  # looked up per call (wrappers may patch it)
+    if data.time < t0:
+        raise SimulationError(
+            f"simulation was reset (time went from {t0:.3f}s to {data.time:.3f}s)")
+    # the common case in a few microseconds; check_state names what went wrong. One test for
+    # both sums: not finite when either is not (or, both finite, their sum overflows: then
+    # check_state finds nothing and returns)
+    if _count_nonzero(warnings) or not math.isfinite(_sum(qpos) + _sum(qvel)):
+        check_state(model, data)
+
+
+_count_nonzero, _sum = np.count_nonzero, np.add.reduce

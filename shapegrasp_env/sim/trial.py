@@ -248,16 +248,14 @@ def _trial(scene, T_pg: np.ndarray, preshape: str, config: TrialConfig, obj: str
     # --- operational-space approach, guarded (compliant from the first environment contact)
     touched = [False]
     arm_touched = [False]
-    arm_geoms = scene.robot_geoms[~np.isin(scene.model.geom_bodyid[scene.robot_geoms],
-                                           list(scene.hand_bodies))]
-    is_arm_geom = np.zeros(scene.model.ngeom, dtype=bool)
-    is_arm_geom[arm_geoms] = True
+    is_arm_geom = scene.is_robot_geom & ~np.isin(scene.model.geom_bodyid,
+                                                 list(scene.hand_bodies))
 
     peak_force = [0.0]
 
     def watch_touch() -> None:
         touched[0] = touched[0] or _robot_touching(scene)
-        arm_touched[0] = arm_touched[0] or _robot_touching(scene, lookup=is_arm_geom)
+        arm_touched[0] = arm_touched[0] or _robot_touching(scene, is_arm_geom)
         peak_force[0] = max(peak_force[0], _hand_contact_force(scene))
 
     arm_mod.announce_phase(scene, "approach")
@@ -531,18 +529,12 @@ def _touching_environment(scene, geoms: np.ndarray) -> np.ndarray:
     return out
 
 
-def _robot_touching(scene, geoms: np.ndarray | None = None,
-                    lookup: np.ndarray | None = None) -> bool:
-    """Whether any of ``geoms`` (default: every robot geom) is in contact with anything;
-    ``lookup``: the same as a boolean array over geom ids (what a per-step check passes)."""
+def _robot_touching(scene, lookup: np.ndarray | None = None) -> bool:
+    """Whether any geom of ``lookup`` (a boolean array over geom ids; default: every robot
+    geom) is in contact with anything."""
     d = scene.data
     n = d.ncon
     if n == 0:
         return False
-    if lookup is None:
-        if geoms is None:
-            lookup = scene.is_robot_geom
-        else:
-            lookup = np.zeros(scene.model.ngeom, dtype=bool)
-            lookup[geoms] = True
+    lookup = scene.is_robot_geom if lookup is None else lookup
     return bool(np.count_nonzero(lookup[d.contact.geom[:n]]))
