@@ -58,10 +58,7 @@ class ScenarioConfig:
 
     def __post_init__(self) -> None:
         check_fields(self, _SCENARIO_RANGES)
-        unknown = sorted(set(self.procedural_classes) - set(GENERATED_CLASSES))
-        if unknown:
-            raise ConfigError.at("procedural_classes", f"unknown class(es) {unknown}; the "
-                                 f"generator's are {list(GENERATED_CLASSES)}")
+        check_generated_classes(self.procedural_classes, "procedural_classes")
         if self.procedural_classes and self.procedural == 0:
             raise ConfigError.at("procedural_classes", "needs procedural > 0 (it selects among "
                                  "the generated objects)")
@@ -74,6 +71,14 @@ class ScenarioConfig:
     def frames_per_viewpoint(self) -> int:
         """Depth frames taken during one observation."""
         return int(round(self.observe_s * self.sensor_hz))
+
+
+def check_generated_classes(classes: tuple[str, ...], key: str) -> None:
+    """ConfigError at ``key`` naming the classes that are not the generator's."""
+    unknown = sorted(set(classes) - set(GENERATED_CLASSES))
+    if unknown:
+        raise ConfigError.at(key, f"unknown class(es) {unknown}; the generator's are "
+                             f"{', '.join(GENERATED_CLASSES)}")
 
 
 AT_LEAST_ONE = Range(ge=1)

@@ -119,7 +119,7 @@ def add_procedural_classes_argument(p: argparse.ArgumentParser) -> None:
 def procedural_classes_from_args(args: argparse.Namespace) -> tuple[str, ...]:
     """The classes ``--procedural-classes`` names (empty: not given); ValueError for an
     unknown class, an empty list, or the flag without ``--procedural``."""
-    from shapegrasp_env.sim.generator import CLASSES
+    from shapegrasp_env.envs.config import check_generated_classes
 
     text = getattr(args, "procedural_classes", None)
     if text is None:
@@ -127,10 +127,7 @@ def procedural_classes_from_args(args: argparse.Namespace) -> tuple[str, ...]:
     classes = tuple(c.strip() for c in text.split(",") if c.strip())
     if not classes:
         raise ValueError("--procedural-classes is empty")
-    unknown = sorted(set(classes) - set(CLASSES))
-    if unknown:
-        raise ValueError(f"--procedural-classes: unknown class(es) {unknown}; the generator's "
-                         f"are {', '.join(CLASSES)}")
+    check_generated_classes(classes, "--procedural-classes")
     if not getattr(args, "procedural", None):
         raise ValueError("--procedural-classes selects among generated objects: give "
                          "--procedural N too")
