@@ -190,8 +190,9 @@ def _lapack(name: str, signature: str, fallback: Callable) -> Callable:
 
 
 _inv = _lapack("inv", "d->d", np.linalg.inv)
-_clip = (np._core if hasattr(np, "_core") else np.core).umath.clip
-"""The ufunc ``np.clip`` calls (the same numbers, without the wrapper's dispatch)."""
+_clip = getattr(getattr(getattr(np, "_core", None), "umath", None), "clip", np.clip)
+"""The ufunc ``np.clip`` calls (the same numbers, without the wrapper's dispatch); ``np.clip``
+itself where a numpy build does not have it there (it is not public API)."""
 _solve = _lapack("solve1", "dd->d", np.linalg.solve)  # matrix, vector
 
 
