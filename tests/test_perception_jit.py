@@ -166,3 +166,39 @@ def test_volume_mask_matches_numpy():
     assert count.sum() > 0
     assert np.array_equal(inside, mask.astype(float))
     assert np.array_equal(count, mask.sum(axis=1))
+
+
+def _sweep_cloud(rng: np.random.Generator):
+    """A strided environment cloud of a synthetic frame (the accessibility sweep's input)."""
+    from shapegrasp_env.perception.environment import environment_cloud
+
+    intrinsics = CameraIntrinsics.from_fov(320, 240, 58.0, 45.0)
+    T = camera_on_sphere((0.0, 0.0, 0.05), 0.8, 50.0, 120.0)
+    depth = render_depth(several_objects_scene(), intrinsics, T, rng)
+    points, valid = point_image(depth, intrinsics, 0.2, 3.0)
+    surface = estimate_surface(points, valid, 7, 0.5)
+    return environment_cloud(surface, 4, intrinsics.fx, intrinsics.fy)
+
+
+def test_sweep_counts_match_numpy(monkeypatch):
+    """The accessibility sweep's hit counts (compiled box test) on poses aimed at the frame's
+    points, some of them with an origin exactly on the box faces' planes: both paths."""
+    from shapegrasp_env.perception.environment import sweep_collisions
+
+    rng = np.random.default_rng(4)
+    cloud = _sweep_cloud(rng)
+    poses = np.tile(np.eye(4), (19, 1, 1))
+    for P in poses:
+        target = cloud.points[rng.integers(len(cloud.points))]
+        z = target + rng.normal(0.0, 0.05, 3)
+        z /= np.linalg.norm(z)
+        x = np.cross(z, rng.normal(size=3))
+        x /= np.linalg.norm(x)
+        P[:3, :3] = np.stack([x, np.cross(z, x), z], axis=1)
+        P[:3, 3] = target - rng.uniform(-0.02, 0.1) * z
+    poses[3, :3, :3] = np.eye(3)
+    poses[3, :3, 3] = cloud.points[7] - [0.06, 0.0, 0.005]  # a point on two faces' planes
+    cfg = PerceptionConfig()
+    a, b = _both(monkeypatch, lambda: sweep_collisions(poses, cloud, cfg))
+    assert (a > 0).sum() >= 10 and len(np.unique(a)) >= 8
+    assert _identical(a, b)

@@ -220,9 +220,14 @@ def sweep_collisions(poses: np.ndarray, cloud: EnvironmentCloud,
         p = len(chunk)
         axes = R.transpose(2, 0, 1).reshape(3 * p, 3)
         offset = np.einsum("pi,pij->jp", t, R).reshape(3 * p, 1)
-        local = axes @ cloud.points_t - offset
-        x, y, z = local[:p], local[p:2 * p], local[2 * p:]
-        hit = ((np.abs(x) < ac.half_x) & (np.abs(y) < ac.half_y)
-               & (z > -ac.sweep_length) & (z < ac.front_margin))
-        counts[start:start + p] = hit.sum(axis=1) * cloud.pixel_area_scale
+        product = axes @ cloud.points_t
+        if jit.ENABLED:  # the same difference and test, counted compiled
+            hits = jit.box_hit_counts(product, offset[:, 0], ac.half_x, ac.half_y,
+                                      -ac.sweep_length, ac.front_margin)
+        else:
+            local = product - offset
+            x, y, z = local[:p], local[p:2 * p], local[2 * p:]
+            hits = ((np.abs(x) < ac.half_x) & (np.abs(y) < ac.half_y)
+                    & (z > -ac.sweep_length) & (z < ac.front_margin)).sum(axis=1)
+        counts[start:start + p] = hits * cloud.pixel_area_scale
     return counts

@@ -336,3 +336,26 @@ def inside_volume(local, half_x, half_y, z_behind, reach):
                 c += 1
         count[g] = c
     return inside, count
+
+
+@compile_if_available
+def box_hit_counts(product, offset, half_x, half_y, z_back, z_front):
+    """``environment.sweep_collisions``' test of one chunk of p poses: ``product`` (3p, n)
+    holds the points' coordinates along the poses' x axes, then y, then z axes, ``offset``
+    (3p,) the origins' coordinates; per pose the points with ``|x| < half_x``,
+    ``|y| < half_y`` and ``-z_back < z < z_front`` (``local = product - offset``), counted
+    without the (3p, n) difference and mask arrays."""
+    p = len(offset) // 3
+    n = product.shape[1]
+    out = np.zeros(p, np.intp)
+    for j in range(p):
+        ox, oy, oz = offset[j], offset[p + j], offset[2 * p + j]
+        px, py, pz = product[j], product[p + j], product[2 * p + j]
+        c = 0
+        for i in range(n):
+            x = px[i] - ox
+            y = py[i] - oy
+            z = pz[i] - oz
+            c += (abs(x) < half_x) & (abs(y) < half_y) & (z > z_back) & (z < z_front)
+        out[j] = c
+    return out
