@@ -202,3 +202,36 @@ def test_sweep_counts_match_numpy(monkeypatch):
     a, b = _both(monkeypatch, lambda: sweep_collisions(poses, cloud, cfg))
     assert (a > 0).sum() >= 10 and len(np.unique(a)) >= 8
     assert _identical(a, b)
+
+
+def test_component_labels_match_numpy_on_random_images(monkeypatch):
+    """The union-find labelling against scipy's on small random images (components that
+    touch the first and last columns and rows, pairs across row ends, single pixels)."""
+    from shapegrasp_env.perception.config import ThresholdSet
+    from shapegrasp_env.perception.normals import SurfaceImage
+    from shapegrasp_env.perception.segmentation import _component_labels, pair_terms
+
+    rng = np.random.default_rng(7)
+    thresholds = ThresholdSet(t_depth=0.02, t_angle_deg=25.0, t_curvature=0.05)
+    sizes: list[int] = []
+    for _ in range(40):
+        h, w = (int(v) for v in rng.integers(2, 30, 2))
+        z = (0.8 + 0.015 * rng.random((h, w))).astype(np.float32)
+        normals = rng.normal([0.0, 0.0, -1.0], 0.25, (h, w, 3)).astype(np.float32)
+        normals /= np.linalg.norm(normals, axis=2, keepdims=True)
+        points = np.zeros((h, w, 3), np.float32)
+        points[..., 2] = z
+        surface = SurfaceImage(points=points, valid=np.ones((h, w), bool), normals=normals,
+                               curvature=np.where(rng.random((h, w)) < 0.97, 0.01,
+                                                  0.08).astype(np.float32),
+                               has_normal=rng.random((h, w)) < 0.99)
+
+        def labels(surface=surface):
+            terms = (tuple(np.ascontiguousarray(surface.normals[..., i]).ravel()
+                           for i in range(3)) if jit.ENABLED else pair_terms(surface, 0.7))
+            return _component_labels(surface, thresholds, terms, 0.7)
+
+        (la, ca), (lb, cb) = _both(monkeypatch, labels)
+        assert np.array_equal(la, lb) and np.array_equal(ca, cb), (h, w)
+        sizes.extend(ca[1:])
+    assert len(sizes) > 200 and max(sizes) > 50  # many components, some large

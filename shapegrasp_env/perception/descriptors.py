@@ -68,7 +68,7 @@ def describe(surface: SurfaceImage, segments: list[Segment], intrinsics: CameraI
     kept = []
     for seg in segments:
         probe = flat_pts[seg.pixels[:: max(1, len(seg.pixels) // 64)]]
-        if np.linalg.norm(probe.max(axis=0) - probe.min(axis=0)) <= config.segmentation.max_extent:
+        if norm(probe.max(axis=0) - probe.min(axis=0)) <= config.segmentation.max_extent:
             kept.append(seg)
     if not kept:
         return []
@@ -219,7 +219,8 @@ def _planar(surface: SurfaceImage, seg: Segment, point: np.ndarray, normal: np.n
     e1 = cross(normal, helper)
     e1 /= norm(e1)
     e2 = cross(normal, e1)
-    xy = np.stack([(pts - point) @ e1, (pts - point) @ e2], axis=1)
+    rel = pts - point
+    xy = np.stack([rel @ e1, rel @ e2], axis=1)
     hull = convex_hull(xy)
     if hull is None:
         return []

@@ -135,25 +135,28 @@ def segment_labels(node, z, nx, ny, nz, t_depth, cos_t, depth_floor, h, w):
     labels = np.zeros(n, np.intp)
     parent = np.zeros(n // 2 + 2, np.intp)
     count = 0
-    for p in range(n):
-        if not node[p]:
-            continue
-        left = labels[p - 1] if p % w != 0 and right[p - 1] else 0  # right[row end] = 0
-        up = labels[p - w] if p >= w and down[p - w] else 0
-        if left == 0 and up == 0:
-            count += 1
-            if count >= len(parent):
-                grown = np.zeros(2 * len(parent), np.intp)
-                grown[:len(parent)] = parent
-                parent = grown
-            parent[count] = count
-            labels[p] = count
-        elif up == 0:
-            labels[p] = left
-        else:
-            labels[p] = up
-            if left != 0 and left != up:
-                _union(parent, left, up)
+    # rows and columns as loop counters: a modulo per pixel (p % w) cost ~20 % of the kernel
+    for row in range(h):
+        for col in range(w):
+            p = row * w + col
+            if not node[p]:
+                continue
+            left = labels[p - 1] if col != 0 and right[p - 1] else 0  # right[row end] = 0
+            up = labels[p - w] if row != 0 and down[p - w] else 0
+            if left == 0 and up == 0:
+                count += 1
+                if count >= len(parent):
+                    grown = np.zeros(2 * len(parent), np.intp)
+                    grown[:len(parent)] = parent
+                    parent = grown
+                parent[count] = count
+                labels[p] = count
+            elif up == 0:
+                labels[p] = left
+            else:
+                labels[p] = up
+                if left != 0 and left != up:
+                    _union(parent, left, up)
     final = np.zeros(count + 1, np.intp)
     k = 0
     for lab in range(1, count + 1):
