@@ -213,8 +213,8 @@ def _suppress_duplicates(pgs: list[PreGrasp], dist: float = 0.015,
                  & (np.linalg.norm(pos[:, None] - pos[None], axis=2) < dist)
                  & (zs @ zs.T > cos_t) & ((ys @ ys.T > cos_t) | spherical[:, None]))
     kept: list[int] = []
-    for i in range(len(pgs)):
-        if not kept or not duplicate[i, kept].any():
+    for i, row in enumerate(duplicate.tolist()):  # Python lists: a few dozen short tests
+        if not any(row[j] for j in kept):
             kept.append(i)
     return [pgs[i] for i in kept]
 
