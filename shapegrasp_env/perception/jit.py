@@ -1,5 +1,6 @@
 """Optional compiled kernels (numba) for perception: the per-pixel normal stage, segment
-labelling, pixel lists and overlaps, RANSAC inlier counts and the planar rim dilation.
+labelling, pixel lists and overlaps, RANSAC inlier counts, the planar rim dilation and the
+accessibility sweep's hit counts.
 
 Each kernel computes exactly what the numpy code it replaces computes, operation for
 operation in the same order and precision (float32 where the numpy code is float32; numba
