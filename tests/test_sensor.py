@@ -569,3 +569,91 @@ def test_compiled_view_culling_gives_the_numpy_culling() -> None:
     assert view.thin_rects == ref.thin_rects
     np.testing.assert_array_equal(view.box_corners, ref.box_corners)
     np.testing.assert_array_equal(rays._ray_model.geom_group, ref_groups)
+
+
+def _noise_inputs(rng: np.random.Generator, h: int, w: int) -> tuple[np.ndarray, np.ndarray]:
+    """Ideal depth and |cos| with every kind of pixel: blocks at several depths (edges,
+    projector shadow), no hit, out of range, grazing incidence, cosines just above 1."""
+    z = np.full((h, w), np.float32(rng.uniform(0.8, 1.6)))
+    for _ in range(int(rng.integers(2, 8))):
+        v0, u0 = int(rng.integers(0, h)), int(rng.integers(0, w))
+        dv, du = int(rng.integers(1, h // 2 + 2)), int(rng.integers(1, w // 2 + 2))
+        z[v0 : v0 + dv, u0 : u0 + du] = rng.choice([0.0, 0.1, 0.3, 0.5, 0.9, 3.9, 4.5])
+    z += rng.normal(0, 0.002, (h, w)).astype(np.float32) * (z > 0)
+    cos = rng.uniform(0.0, 1.0, (h, w)).astype(np.float32) ** 2  # many grazing pixels
+    cos[rng.random((h, w)) < 0.02] = np.float32(1.0000001)
+    return z.astype(np.float32), cos
+
+
+def _draws_match(rng: np.random.Generator, seed: int, n_lateral: int, n: int) -> bool:
+    """Whether ``rng`` is where a generator seeded ``seed`` is after float32 draws of
+    ``n_lateral`` normals, ``n`` normals and some number (0..n) of uniforms, in that order."""
+    replay = np.random.default_rng(seed)
+    replay.standard_normal(n_lateral, dtype=np.float32)
+    replay.standard_normal(n, dtype=np.float32)
+    want = rng.bit_generator.state
+    for _ in range(n + 1):
+        if replay.bit_generator.state == want:
+            return True
+        replay.random(dtype=np.float32)
+    return False
+
+
+def test_compiled_noise_draws_what_the_numpy_noise_draws() -> None:
+    """``DepthNoise.apply`` compiled (numba, drawing from the Generator inside the kernels)
+    and in numpy: bit-identical frames, and the generator left in the same state after each
+    of three frames in a row; both draw, in this order, 2 float32 normals per edge-band pixel,
+    one per pixel, then float32 uniforms (one per kept pixel at grazing incidence)."""
+    from shapegrasp_env.sim import sensor_jit
+
+    assert sensor_jit.AVAILABLE, "numba is not installed: pip install -e '.[dev]' (or '.[fast]')"
+    params = [
+        noise.NoiseParams(),
+        noise.NoiseParams(projector_side=-1, disparity_step_px=0.0),
+        noise.NoiseParams(shadow=False, grazing_start_deg=40.0, grazing_full_deg=60.0),
+    ]
+    sizes = [(20, 320), (9, 643), (33, 333)]  # lateral sigma ~0.4-1.6 px; rows not 8k wide
+    images = np.random.default_rng(11)
+    for case in range(9):
+        p, (h, w) = params[case % 3], sizes[case // 3]
+        model = noise.DepthNoise(p, w, h, fx=0.9 * w, baseline_m=0.075, min_range=0.35,
+                                 max_range=3.5)  # fmt: skip
+        rngs = {jit: np.random.default_rng(case) for jit in ("0", "1")}
+        for frame in range(3):
+            z, cos = _noise_inputs(images, h, w)
+            out = {}
+            for jit, rng in rngs.items():
+                before = rng.bit_generator.state
+                with _jit(jit):
+                    out[jit] = model.apply(z, cos, rng)
+                if frame == 0:  # the draws themselves, counted from a fresh generator
+                    zs = z.copy()
+                    if p.shadow:
+                        zs[noise.projector_shadow(z, model.fx, 0.075, p.projector_side)] = 0
+                    n_lateral = 2 * int(noise.edge_band(zs, p.edge_threshold_m).sum())
+                    assert n_lateral > 0
+                    assert _draws_match(rng, case, n_lateral, h * w), (case, jit)
+                assert rng.bit_generator.state != before
+            np.testing.assert_array_equal(out["0"].view(np.uint32), out["1"].view(np.uint32))
+            assert rngs["0"].bit_generator.state == rngs["1"].bit_generator.state
+            assert ((out["1"] == 0) & (z > 0.4) & (z < 3.4)).any()  # dropouts, shadow
+
+
+def test_compiled_normal_draws_are_numpys() -> None:
+    """``sensor_jit.standard_normals`` gives numpy's float32 ``standard_normal`` stream and
+    leaves the generator where numpy leaves it, also from a half-used 64-bit draw; seed 5
+    reaches, at draw 1,321,334, a wedge test that numba's own float32 normal decides the
+    other way (it compares in float32, numpy in float64)."""
+    from shapegrasp_env.sim import sensor_jit
+
+    assert sensor_jit.AVAILABLE and sensor_jit.DRAWS, "numba (with its Generator support) missing"
+    for seed, n, odd in ((5, 1_400_000, False), (0, 100_003, True), (1, 1, True), (2, 0, False)):
+        want, got = np.random.default_rng(seed), np.random.default_rng(seed)
+        if odd:  # the next 32-bit draw is the buffered half of a 64-bit one
+            want.random(dtype=np.float32), got.random(dtype=np.float32)
+        out = np.empty(n, np.float32)
+        sensor_jit.standard_normals(got, out)
+        ref = want.standard_normal(n, dtype=np.float32)
+        np.testing.assert_array_equal(out.view(np.uint32), ref.view(np.uint32))
+        assert got.bit_generator.state == want.bit_generator.state
+        assert got.random() == want.random()

@@ -91,6 +91,7 @@ class CoarseGrid:
         take = starts[:, None] + np.minimum(slot, counts[:, None] - 1)
         tiles = order[take]  # (tiles, width) pixel indices
         self._tile_pix = np.where(is_grid[tiles], -1, tiles)
+        self._need = np.empty(self._tile_pix.size, dtype=self._tile_pix.dtype)
         self._bj1, self._bi1 = self._bj + 1, self._bi + 1
         self._rows = [np.empty((hc, W), dtype=np.float32) for _ in range(2)]
         self._images = [np.empty(H * W, dtype=np.float32) for _ in range(4)]
@@ -127,28 +128,16 @@ class CoarseGrid:
         g = cg.reshape(hc, wc)
         key = (cn @ _NORMAL_KEY).reshape(hc, wc)  # equal normals <=> equal keys (generic key)
         uniform = self._uniform(g, key, caster.interpolable)
-        # Blocks around the image of a box corner are cast too: a silhouette corner can poke
-        # into a block between its four grid corners (smooth silhouettes only by < s^2/8r px).
-        uv = view.box_corners
-        if uv.size:
-            bu = self._bj[np.clip(uv[0].astype(np.intp), 0, self.width - 1)]
-            bv = self._bi[np.clip(uv[1].astype(np.intp), 0, self.height - 1)]
-            rows = np.clip(bv[:, None] + _NEIGHBOURS[0], 0, hc - 2)
-            cols = np.clip(bu[:, None] + _NEIGHBOURS[1], 0, wc - 2)
-            uniform[rows, cols] = False
+        self._mark_box_corners(uniform, view.box_corners)
         self._mark_rects(uniform, view.thin_rects)
-        need = self._tile_pix[~uniform.ravel()].ravel()
-        need = need[need >= 0]  # (a few repeats in padded border tiles are harmless)
+        need = self._pixels_to_cast(uniform)
         vec_n = np.take(self._rays, need, axis=0) @ R.T  # take: ~6x faster than rays[need]
         nd, ng, nn = caster.cast(data, p, vec_n, need, view, cutoff)
 
         # Interpolate inverse depth everywhere (separably), then overwrite what was cast.
         f32 = np.float32
-        inv = np.zeros(cd.shape, dtype=f32)
-        np.divide(f32(1.0), cd, out=inv, where=cd > 0, casting="unsafe")
+        inv, plane = self._corner_planes(cd, cn, vec_c)
         inv = inv.reshape(hc, wc)
-        # Cosines: |c| (1/z) / |r| per planar cell, c = z (n . r) at its first corner.
-        plane = np.abs((cd * np.einsum("ij,ij->i", cn, vec_c)).astype(f32))
         full, tmp, depth, cos = self._images
         far = f32(self.max_range)
         if sensor_jit.ENABLED:
@@ -180,6 +169,46 @@ class CoarseGrid:
         uniform &= np.abs(k00 - key[1:, 1:]) < 1e-7
         uniform &= np.where(g00 >= 0, interpolable[np.maximum(g00, 0)], True)
         return uniform
+
+    def _mark_box_corners(self, uniform: np.ndarray, uv: np.ndarray) -> None:
+        """Blocks around the image ``uv`` (2, N) of a box corner are cast too: a silhouette
+        corner can poke into a block between its four grid corners (smooth silhouettes only
+        by < s^2/8r px)."""
+        if not uv.size:
+            return
+        if sensor_jit.ENABLED:
+            sensor_jit.mark_box_corners(uv, self._bj, self._bi, uniform)
+            return
+        hc, wc = self._hc, self._wc
+        bu = self._bj[np.clip(uv[0].astype(np.intp), 0, self.width - 1)]
+        bv = self._bi[np.clip(uv[1].astype(np.intp), 0, self.height - 1)]
+        rows = np.clip(bv[:, None] + _NEIGHBOURS[0], 0, hc - 2)
+        cols = np.clip(bu[:, None] + _NEIGHBOURS[1], 0, wc - 2)
+        uniform[rows, cols] = False
+
+    def _pixels_to_cast(self, uniform: np.ndarray) -> np.ndarray:
+        """The pixels of the tiles that are not uniform, tile by tile, grid pixels left out
+        (a few repeats in padded border tiles are harmless)."""
+        if sensor_jit.ENABLED:
+            need = self._need
+            return need[: sensor_jit.pixels_to_cast(uniform, self._tile_pix, need)].copy()
+        need = self._tile_pix[~uniform.ravel()].ravel()
+        return need[need >= 0]
+
+    @staticmethod
+    def _corner_planes(cd: np.ndarray, cn: np.ndarray, vec_c: np.ndarray):
+        """Per grid corner: float32 inverse depth (0: no hit) and ``|c|``, c = z (n . r), from
+        which the cosines of a planar cell follow (``|c| (1/z) / |r|``)."""
+        dots = np.einsum("ij,ij->i", cn, vec_c)  # numpy's summation order, in both paths
+        f32 = np.float32
+        inv = np.empty(cd.shape, dtype=f32)
+        if sensor_jit.ENABLED:
+            plane = np.empty(cd.shape, dtype=f32)
+            sensor_jit.corner_planes(cd, dots, inv, plane)
+            return inv, plane
+        inv.fill(0.0)
+        np.divide(f32(1.0), cd, out=inv, where=cd > 0, casting="unsafe")
+        return inv, np.abs((cd * dots).astype(f32))
 
     def _write_cast(self, pix, dist, normals, vec, depth, cos) -> None:
         """Write cast rays into the image: z (no hit: -1 -> 0; 0 beyond the max range) and

@@ -226,10 +226,14 @@ class DepthNoise:
             fb = fx * p.native_width / width * baseline_m
             self._levels = np.float32(fb / p.disparity_step_px)
         self._work = Workspace()
+        t0, t1 = math.radians(p.grazing_start_deg), math.radians(p.grazing_full_deg)
         self._consts = np.array(
             [p.sigma_base_m, p.sigma_quad_m, p.sigma_quad_z0_m, p.sigma_angle_m, min_range,
-             max_range, math.radians(p.grazing_start_deg)], dtype=np.float32,
+             max_range, t0, t1 - t0], dtype=np.float32,
         )  # fmt: skip
+        self._lateral_consts = np.array(
+            [p.lateral_sigma_px, p.lateral_angle_px, self._lateral_scale], dtype=np.float32
+        )
 
     def apply(
         self,
@@ -253,6 +257,8 @@ class DepthNoise:
             zf, cf = work.get("z", n), work.get("cos", n)
             np.copyto(zf, z.reshape(n), casting="same_kind")
             np.copyto(cf, cos_incidence.reshape(n), casting="same_kind")
+        if sensor_jit.ENABLED and sensor_jit.DRAWS:
+            return self._apply_compiled(zf, cf, rng).reshape(height, width)
         z2 = zf.reshape(height, width)
         if p.shadow:
             shadow = projector_shadow(z2, self.fx, self.baseline_m, p.projector_side, work)
@@ -274,19 +280,34 @@ class DepthNoise:
 
         # Axial noise and quantization, dense over the image (cheaper than gathering the valid).
         theta = np.arccos(np.minimum(cf, np.float32(1.0), out=cf), out=cf)
-        if sensor_jit.ENABLED:  # readings not kept are 0 already
-            zq, at_risk = np.empty(n, np.float32), work.get("risk", n, bool)
-            sensor_jit.axial_quantize(
-                zf, theta, standard_normals(rng, n, work), self._consts,
-                np.float32(self._levels or 0.0), zq, at_risk,
-            )  # fmt: skip
-            zq[self._grazing_dropouts(theta, at_risk, rng)] = 0.0
-        else:
-            valid = np.greater(zf, 0, out=work.get("valid", n, bool))
-            zq, keep, at_risk = self._axial_quantize(zf, theta, valid, rng)
-            keep[self._grazing_dropouts(theta, at_risk, rng)] = False
-            np.copyto(zq, np.float32(0.0), where=np.logical_not(keep, out=keep))
+        valid = np.greater(zf, 0, out=work.get("valid", n, bool))
+        zq, keep, at_risk = self._axial_quantize(zf, theta, valid, rng)
+        keep[self._grazing_dropouts(theta, at_risk, rng)] = False
+        np.copyto(zq, np.float32(0.0), where=np.logical_not(keep, out=keep))
         return zq.reshape(height, width)
+
+    def _apply_compiled(self, zf: np.ndarray, cf: np.ndarray, rng: np.random.Generator):
+        """``apply`` on the flat work images by the numba kernels, which take the Generator
+        and draw from it what the numpy code draws, in the same order and with numpy's
+        float32 algorithms (``sensor_jit.standard_normals``); the arccos stays numpy (its
+        SIMD code need not match libm's acosf to the last bit). Returns the flat depth."""
+        p, height, width, work = self.params, self.height, self.width, self._work
+        n = height * width
+        z2 = zf.reshape(height, width)
+        if p.shadow:
+            sensor_jit.cut_shadow(z2, np.float32(self.fx * self.baseline_m), p.projector_side < 0)
+        band = work.get("band_pixels", n, np.intp)
+        band = band[: sensor_jit.edge_pixels(z2, np.float32(p.edge_threshold_m), cf, band)]
+        if band.size:
+            th = np.arccos(np.clip(cf[band], 0.0, 1.0))
+            scratch = work.get("lateral", (3, 2 * n))
+            sensor_jit.lateral_shift(
+                band, th, rng, self._lateral_consts, width, height, zf, cf, scratch
+            )
+        theta = np.arccos(cf, out=cf)  # (capped at 1 by edge_pixels)
+        zq = np.empty(n, np.float32)
+        sensor_jit.axial_noise(zf, theta, rng, self._consts, np.float32(self._levels or 0.0), zq)
+        return zq
 
     def _grazing_dropouts(
         self, theta: np.ndarray, at_risk: np.ndarray, rng: np.random.Generator

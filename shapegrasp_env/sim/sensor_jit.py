@@ -4,7 +4,10 @@ per-frame view culling (``cull_view``, ``fill_silhouette``).
 Each kernel computes what the numpy code it replaces computes, operation for operation in
 float32 (float64 for the culling) and in the same order (no fast-math: nothing is fused or
 reassociated), so frames are bit-identical with and without numba (``tests/test_sensor.py``
-checks it; ``cull_view`` explains its two exceptions and how they stay exact); one pass per pixel
+checks it; ``cull_view`` explains its two exceptions and how they stay exact). The noise
+kernels take the ``np.random.Generator`` and draw numpy's float32 streams from its bit
+generator (``standard_normals``; numba's internals, ``DRAWS``: without them the noise runs in
+numpy); one pass per pixel
 instead of a dozen image-sized numpy passes, vectorized by LLVM where the loop allows
 (``compile_if_available``'s numpy error model: no division check per pixel). Compiled on first
 use and cached on disk (``cache=True``). Without numba, or with ``SHAPEGRASP_JIT=0`` in the
@@ -13,11 +16,27 @@ environment, the numpy code runs (the same switch as ``perception/jit.py``).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from shapegrasp_env.perception.jit import AVAILABLE, ENABLED, compile_if_available
 
-__all__ = ["AVAILABLE", "ENABLED"]
+try:  # numba's Generator internals: the raw draws and numpy's ziggurat tables
+    from numba.np.random._constants import (
+        fi_float,
+        ki_float,
+        wi_float,
+        ziggurat_nor_inv_r_f,
+        ziggurat_nor_r_f,
+    )
+    from numba.np.random.generator_core import next_float, next_uint32
+except ImportError:  # no numba, or they moved: ``DepthNoise`` draws through numpy
+    DRAWS = False
+else:
+    DRAWS = True
+
+__all__ = ["AVAILABLE", "DRAWS", "ENABLED"]
 
 
 @compile_if_available
@@ -92,19 +111,168 @@ def edge_band(z, threshold, band):
 
 
 @compile_if_available
-def axial_quantize(z, theta, normals, consts, levels, zq, risky):
+def cut_shadow(z, fb, reverse):
+    """``projector_shadow`` applied in place: the pixels of ``z`` (H, W float32) that the
+    projector cannot light are set to 0. The scan decides each pixel from the pixels further
+    along its row alone and never reads it again, so zeroing it at once changes nothing."""
+    height, width = z.shape
+    for v in range(height):
+        ahead = np.float32(np.inf)
+        for step in range(width):
+            col = width - 1 - step
+            u = step if reverse else col
+            here = z[v, u]
+            if here > 0:
+                proj = np.float32(col) - fb / here
+                if proj >= ahead:
+                    z[v, u] = np.float32(0.0)
+                else:
+                    ahead = proj
+            # (a shadowed pixel has proj >= ahead: it never lowers the minimum)
+
+
+@compile_if_available
+def _jumps(a, b, threshold, out):
+    """``out[u] = |b[u] - a[u]| > threshold`` (uint8: numba's bool arrays do not vectorize)."""
+    for u in range(a.shape[0]):
+        out[u] = np.uint8(abs(b[u] - a[u]) > threshold)
+
+
+@compile_if_available
+def edge_pixels(z, threshold, cos, band):
+    """``np.flatnonzero(noise.edge_band(z, threshold))`` written into ``band`` (int, H * W);
+    returns how many. Row by row: the jumps to the right and down (each pair's difference
+    taken as numpy takes it, later minus earlier), the band flags, then their indices, 8
+    flags (one uint64) at a time, skipping empty words. Also caps the flat float32 ``cos``
+    at 1 (``np.minimum``: NaN stays), as ``DepthNoise.apply`` does before its arccos."""
+    height, width = z.shape
+    side = np.zeros(width + 1, np.uint8)  # side[u + 1]: jump between u and u + 1
+    up = np.zeros(width, np.uint8)  # jumps to the row above, and below
+    down = np.zeros(width, np.uint8)
+    flag = np.zeros((width + 7) // 8 * 8, np.uint8)
+    words = flag.view(np.uint64)
+    count = 0
+    for v in range(height):
+        row = z[v]
+        _jumps(row[:-1], row[1:], threshold, side[1:width])
+        if v + 1 < height:
+            _jumps(row, z[v + 1], threshold, down)
+        else:
+            down[:] = 0
+        for u in range(width):
+            flag[u] = side[u] | side[u + 1] | up[u] | down[u]
+        start = v * width
+        for i in range(words.shape[0]):
+            if words[i]:
+                for u in range(8 * i, min(8 * i + 8, width)):
+                    band[count] = start + u
+                    count += flag[u]
+        up, down = down, up
+    one = np.float32(1.0)
+    for k in range(cos.shape[0]):
+        c = cos[k]
+        cos[k] = one if c > one else c
+    return count
+
+
+_INT64_MIN = np.int64(np.iinfo(np.int64).min)
+
+
+@compile_if_available
+def _offset(x):
+    """``np.rint(x).astype(np.intp)`` of a float32 (NaN: INT64_MIN, as numpy gives on x86)."""
+    r = np.rint(x)
+    return np.int64(r) if r == r else _INT64_MIN
+
+
+@compile_if_available
+def _standard_normal(bitgen):
+    """One float32 N(0, 1) draw as numpy's ``random_standard_normal_f`` makes it (its
+    ziggurat; the wedge test compares in float64, as numpy's C does). numba's own float32
+    ``standard_normal`` compares in float32 and so, once in about 2M draws, keeps a draw
+    numpy rejects or the other way round: a different stream from there on."""
+    while True:
+        r = next_uint32(bitgen)
+        idx = r & 0xFF
+        rabs = (r >> 9) & 0x7FFFFF
+        x = np.float32(rabs) * wi_float[idx]
+        if (r >> 8) & 0x1:
+            x = -x
+        if rabs < ki_float[idx]:
+            return x
+        if idx == 0:  # the tail
+            while True:
+                xx = -ziggurat_nor_inv_r_f * np.log1p(-next_float(bitgen))
+                yy = -np.log1p(-next_float(bitgen))
+                if yy + yy > xx * xx:
+                    tail = ziggurat_nor_r_f + xx
+                    return -tail if (rabs >> 8) & 0x1 else tail
+        else:
+            wedge = (fi_float[idx - 1] - fi_float[idx]) * next_float(bitgen) + fi_float[idx]
+            if wedge < math.exp(-0.5 * np.float64(x) * np.float64(x)):
+                return x
+
+
+@compile_if_available
+def standard_normals(g, out):
+    """Fills the float32 array ``out`` with N(0, 1) draws from the Generator ``g``: what
+    ``g.standard_normal(out.size, dtype=np.float32)`` gives, leaving ``g`` in the same state
+    (``tests/test_sensor.py`` checks both)."""
+    bitgen = g.bit_generator
+    for i in range(out.shape[0]):
+        out[i] = _standard_normal(bitgen)
+
+
+@compile_if_available
+def lateral_shift(band, theta, g, consts, width, height, z, cos, scratch):
+    """``DepthNoise.apply``'s lateral noise: each edge pixel ``band[i]`` (flat index, seen at
+    incidence ``theta[i]``) takes the depth and cosine of the pixel at its rounded offset of
+    N(0, sigma_L) rows and columns, clipped to the image; the 2 * len(band) normals come
+    from the Generator ``g`` as from numpy's ``standard_normal((2, len(band)), float32)``
+    (row offsets first). Every source is read before any pixel is written. ``consts``
+    (float32): sigma_L base, angle coefficient, width scale; ``scratch``: float32 (3, >= 2
+    len(band))."""
+    nb = band.shape[0]
+    draws = scratch[2, : 2 * nb]
+    standard_normals(g, draws)
+    half_pi, cap = np.float32(np.pi / 2), np.float32(1.5)
+    base, angle_c, scale = consts[0], consts[1], consts[2]
+    for i in range(nb):
+        th = theta[i]
+        ratio = th / (half_pi - (cap if th > cap else th))  # np.minimum: NaN stays
+        sigma = (base + angle_c * ratio) * scale
+        k = band[i]
+        v = min(max(k // width + _offset(draws[i] * sigma), 0), height - 1)
+        u = min(max(k % width + _offset(draws[nb + i] * sigma), 0), width - 1)
+        src = v * width + u
+        scratch[0, i] = z[src]
+        scratch[1, i] = cos[src]
+    for i in range(nb):
+        z[band[i]] = scratch[0, i]
+        cos[band[i]] = scratch[1, i]
+
+
+@compile_if_available
+def axial_noise(z, theta, g, consts, levels, zq):
     """``DepthNoise.apply``'s dense stage: per pixel the axial sigma (``noise.axial_sigma``)
-    times the normal draw added to z, floored at 1 mm, quantized to the disparity levels
+    times a normal draw added to z, floored at 1 mm, quantized to the disparity levels
     (``levels`` > 0; 0: no quantization), 0 where that reading is not kept (no hit, out of
-    range), and the mask ``risky`` (kept and past the grazing start angle). ``consts``
-    (float32): sigma_base, sigma_quad, z0, sigma_angle, min_range, max_range, grazing_start.
-    Writes zq and risky."""
+    range); then the grazing dropouts. From the Generator ``g``, what numpy's code draws:
+    one float32 normal per pixel (``standard_normals``), then one float32 uniform per kept
+    pixel past the grazing start angle, in pixel order (numpy's ``random(k, float32)``),
+    which drops it if below its dropout probability (``noise.grazing_dropout_probability``).
+    ``consts`` (float32): sigma_base, sigma_quad, z0, sigma_angle, min_range, max_range,
+    grazing_start, grazing_full - grazing_start. Writes zq."""
+    n = z.shape[0]
+    normals = zq  # drawn into the output, then overwritten pixel by pixel
+    standard_normals(g, normals)
     base, quad, z0, angle_c = consts[0], consts[1], consts[2], consts[3]
-    near, far, grazing = consts[4], consts[5], consts[6]
+    near, far, grazing, span = consts[4], consts[5], consts[6], consts[7]
     top = np.float32(np.pi / 2 - 1e-3)
     half_pi = np.float32(np.pi / 2)
-    floor, one = np.float32(1e-3), np.float32(1.0)
-    for k in range(z.shape[0]):
+    floor, zero, one = np.float32(1e-3), np.float32(0.0), np.float32(1.0)
+    risky = 0  # kept pixels past the grazing start
+    for k in range(n):
         valid = z[k] > 0
         zs = z[k] if valid else one
         th = theta[k]
@@ -130,8 +298,18 @@ def axial_quantize(z, theta, normals, consts, levels, zq, risky):
                 steps = one
             zn = levels / steps
         ok = zn >= near and valid and zn <= far
-        zq[k] = zn if ok else np.float32(0.0)
-        risky[k] = ok and th > grazing
+        zq[k] = zn if ok else zero
+        risky += ok and th > grazing
+    if risky == 0:
+        return
+    bitgen = g.bit_generator
+    for k in range(n):  # uniforms drawn in pixel order, as numpy's random(k) gives them
+        th = theta[k]
+        if zq[k] > zero and th > grazing:  # kept <=> zq > 0 (>= the 1 mm floor)
+            prob = (th - grazing) / span
+            prob = zero if prob < zero else (one if prob > one else prob)  # np.clip
+            if next_float(bitgen) < prob:
+                zq[k] = zero
 
 
 @compile_if_available
@@ -148,6 +326,51 @@ def uniform_cells(g, key, interpolable, uniform):
             flat = (abs(k00 - key[i, j + 1]) < 1e-7 and abs(k00 - key[i + 1, j]) < 1e-7
                     and abs(k00 - key[i + 1, j + 1]) < 1e-7)
             uniform[i, j] = same and flat and (interpolable[g00] if g00 >= 0 else True)
+
+
+@compile_if_available
+def mark_box_corners(uv, bj, bi, uniform):
+    """``CoarseGrid._mark_box_corners``: the cells within one cell of the cell holding each
+    image point ``uv`` (2, N, float64, finite) are set not uniform; the pixel is the point
+    truncated to int (``astype(np.intp)``) and clipped to the image (columns ``bj``, rows
+    ``bi``: the cell of each), the cells clipped to the (hc - 1, wc - 1) grid ``uniform``."""
+    rows, cols = uniform.shape
+    width, height = bj.shape[0], bi.shape[0]
+    for k in range(uv.shape[1]):
+        cu = bj[min(max(int(uv[0, k]), 0), width - 1)]
+        cv = bi[min(max(int(uv[1, k]), 0), height - 1)]
+        for dv in range(-1, 2):
+            i = min(max(cv + dv, 0), rows - 1)
+            for du in range(-1, 2):
+                uniform[i, min(max(cu + du, 0), cols - 1)] = False
+
+
+@compile_if_available
+def pixels_to_cast(uniform, tile_pix, need):
+    """``tile_pix[~uniform.ravel()].ravel()`` without its -1 entries (the grid pixels), in
+    that order, written into ``need``; returns how many."""
+    flat = uniform.reshape(-1)
+    count = 0
+    for t in range(flat.shape[0]):
+        if not flat[t]:
+            for j in range(tile_pix.shape[1]):
+                pix = tile_pix[t, j]
+                if pix >= 0:
+                    need[count] = pix
+                    count += 1
+    return count
+
+
+@compile_if_available
+def corner_planes(dist, dots, inv, plane):
+    """``CoarseGrid._corner_planes``: per grid corner the float32 inverse depth (1 / the
+    float64 ray parameter ``dist``, rounded; 0 where it is not > 0) and ``|float32(dist *
+    dots)|`` (``dots``: normal . ray, from numpy's einsum). Writes ``inv`` and ``plane``."""
+    zero = np.float32(0.0)
+    for i in range(dist.shape[0]):
+        d = dist[i]
+        inv[i] = np.float32(1.0 / d) if d > 0 else zero
+        plane[i] = abs(np.float32(d * dots[i]))
 
 
 @compile_if_available
