@@ -657,3 +657,35 @@ def test_compiled_normal_draws_are_numpys() -> None:
         np.testing.assert_array_equal(out.view(np.uint32), ref.view(np.uint32))
         assert got.bit_generator.state == want.bit_generator.state
         assert got.random() == want.random()
+
+
+def test_noise_draws_through_numpy_when_the_compiled_draws_differ(monkeypatch) -> None:
+    """If a numba or numpy release makes the compiled normals differ from numpy's stream,
+    ``draws_match_numpy`` says so and ``DepthNoise`` runs the numpy code, not the kernels."""
+    from shapegrasp_env.sim import sensor_jit
+
+    assert sensor_jit.draws_match_numpy()
+
+    def shifted(g, out):  # one draw off: what a changed algorithm would give
+        g.standard_normal(dtype=np.float32)
+        out[:] = g.standard_normal(out.size, dtype=np.float32)
+
+    def kernel_called(*args):
+        raise AssertionError("the compiled noise ran")
+
+    model = noise.DepthNoise(noise.NoiseParams(), 64, 48, 60.0, 0.075, 0.5, 3.5)
+    z = np.full((48, 64), 1.2, np.float32)
+    z[10:30, 20:40] = 0.8
+    cos = np.full((48, 64), 0.9, np.float32)
+    monkeypatch.setattr(sensor_jit, "axial_noise", kernel_called)
+    with pytest.raises(AssertionError, match="compiled noise ran"):
+        model.apply(z, cos, np.random.default_rng(3))  # streams agree: the kernels run
+    monkeypatch.setattr(sensor_jit, "standard_normals", shifted)
+    sensor_jit.draws_match_numpy.cache_clear()
+    try:
+        assert not sensor_jit.draws_match_numpy()
+        got = model.apply(z, cos, np.random.default_rng(3))
+        monkeypatch.setattr(sensor_jit, "ENABLED", False)
+        np.testing.assert_array_equal(got, model.apply(z, cos, np.random.default_rng(3)))
+    finally:
+        sensor_jit.draws_match_numpy.cache_clear()

@@ -257,7 +257,7 @@ class DepthNoise:
             zf, cf = work.get("z", n), work.get("cos", n)
             np.copyto(zf, z.reshape(n), casting="same_kind")
             np.copyto(cf, cos_incidence.reshape(n), casting="same_kind")
-        if sensor_jit.ENABLED and sensor_jit.DRAWS:
+        if sensor_jit.ENABLED and sensor_jit.draws_match_numpy():
             return self._apply_compiled(zf, cf, rng).reshape(height, width)
         z2 = zf.reshape(height, width)
         if p.shadow:

@@ -16,6 +16,7 @@ environment, the numpy code runs (the same switch as ``perception/jit.py``).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -221,6 +222,23 @@ def standard_normals(g, out):
     bitgen = g.bit_generator
     for i in range(out.shape[0]):
         out[i] = _standard_normal(bitgen)
+
+
+@functools.cache
+def draws_match_numpy(n: int = 65_536, seed: int = 20_261_215) -> bool:
+    """Whether ``standard_normals`` gives the installed numpy's float32 ``standard_normal``
+    stream and state, checked once per process (~1 ms): numba's internals or numpy's
+    algorithm may change in a later release, and then ``DepthNoise`` draws through numpy
+    rather than give frames that differ from numpy's. ``n`` draws pass the ziggurat's wedge
+    and tail branches many times."""
+    if not (AVAILABLE and DRAWS):
+        return False
+    mine, numpys = np.random.default_rng(seed), np.random.default_rng(seed)
+    out = np.empty(n, np.float32)
+    standard_normals(mine, out)
+    want = numpys.standard_normal(n, dtype=np.float32)
+    return bool(np.array_equal(out.view(np.uint32), want.view(np.uint32))
+                and mine.bit_generator.state == numpys.bit_generator.state)
 
 
 @compile_if_available
