@@ -113,10 +113,20 @@ class RansacConfig:
     # inlier_distance: 2.8 mm, ~ the noise at 1 m) is flat: no sphere/cylinder is fitted
     flat_inlier_ratio: float = 0.95
     flat_rms_fraction: float = 0.35
+    # Warm start across frames of a still camera (off by default; perception/warm.py):
+    # ``detect(..., previous=...)`` starts a segment's fits from the previous frame's
+    # primitives when it overlaps a previous segment by ``warm_iou`` (IoU) and the refit
+    # keeps its inlier ratio within ``warm_ratio_drop`` of the previous one; only the rest
+    # are drawn by RANSAC. The environment refinement starts from the previous coordinates.
+    warm_start: bool = False
+    warm_iou: float = 0.8
+    warm_ratio_drop: float = 0.1
 
     def __post_init__(self) -> None:
         check_fields(self, {
             "seed": NON_NEGATIVE,
+            "warm_iou": FRACTION,
+            "warm_ratio_drop": FRACTION,
             "inlier_angle_deg": ANGLE_DEG,
             "min_inlier_ratio": FRACTION,
             "evidence_ratio_none": FRACTION,

@@ -40,6 +40,7 @@ from shapegrasp_env.perception.primitives import (
 )
 from shapegrasp_env.perception.segmentation import Segment
 from shapegrasp_env.perception.vec import clip01, cross, norm
+from shapegrasp_env.perception.warm import WarmStart
 
 
 @dataclass(frozen=True)
@@ -57,21 +58,38 @@ def _ramp(x: np.ndarray, zero: float, one: float) -> np.ndarray:
 
 def describe(surface: SurfaceImage, segments: list[Segment], intrinsics: CameraIntrinsics,
              config: PerceptionConfig, rng: np.random.Generator,
-             window_px: int) -> list[Hypothesis]:
-    """All descriptor hypotheses of all segments of one frame."""
+             window_px: int, warm: WarmStart | None = None) -> list[Hypothesis]:
+    """All descriptor hypotheses of all segments of one frame. ``warm``: reuse the fits of
+    segments seen unchanged last frame (``perception.warm``) and record this frame's."""
     if not segments:
         return []
     flat_pts = surface.points.reshape(-1, 3)
     flat_n = surface.normals.reshape(-1, 3)
-    M = config.segmentation.max_points
     # drop segments too large for any descriptor (cheap bounding-box test on a subsample)
     kept = []
     for seg in segments:
         probe = flat_pts[seg.pixels[:: max(1, len(seg.pixels) // 64)]]
         if norm(probe.max(axis=0) - probe.min(axis=0)) <= config.segmentation.max_extent:
             kept.append(seg)
+    if warm is None:
+        return _fit_segments(surface, kept, intrinsics, config, rng, window_px)[0]
+    reused, todo = warm.reuse(kept, flat_pts, flat_n)
+    hyps, fits = _fit_segments(surface, [kept[i] for i in todo], intrinsics, config, rng,
+                               window_px)
+    warm.record(kept, todo, fits, hyps)
+    return reused + hyps
+
+
+def _fit_segments(surface: SurfaceImage, kept: list[Segment], intrinsics: CameraIntrinsics,
+                  config: PerceptionConfig, rng: np.random.Generator,
+                  window_px: int) -> tuple[list[Hypothesis], dict[str, BatchFit | None]]:
+    """The hypotheses of the segments ``kept`` and the fits they came from (per family:
+    plane, sphere, cylinder; None where not fitted)."""
     if not kept:
-        return []
+        return [], {}
+    flat_pts = surface.points.reshape(-1, 3)
+    flat_n = surface.normals.reshape(-1, 3)
+    M = config.segmentation.max_points
     sizes = np.array([len(s.pixels) for s in kept])
     pick = (rng.random((len(kept), M)) * sizes[:, None]).astype(np.int64)
     idx = np.stack([kept[i].pixels[pick[i]] for i in range(len(kept))])
@@ -160,7 +178,7 @@ def describe(surface: SurfaceImage, segments: list[Segment], intrinsics: CameraI
             out.extend(_planar(surface, seg, pla.params["point"][i], pla.params["normal"][i],
                                quality(pla, rc.visibility_full, 1.0, float(plane_evidence[i])),
                                config, window_px, f2))
-    return out
+    return out, {"plane": pla, "sphere": sph, "cylinder": cyl}
 
 
 def _scatter(fit: BatchFit, idx: np.ndarray, n: int) -> BatchFit:

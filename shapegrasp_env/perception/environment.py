@@ -82,10 +82,11 @@ def _row_norms(v: np.ndarray) -> np.ndarray:
 
 
 def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.ndarray,
-                    config: PerceptionConfig) -> PreGrasp:
+                    config: PerceptionConfig, start: tuple[float, ...] | None = None) -> PreGrasp:
     """Move ``pg`` (sphere or cylinder, camera frame) within its region to match the
     environment; returns ``pg`` updated in place (pose, coordinates, g_points, e_surface).
-    ``segment_pixels``: the sorted flat pixel indices of its segment."""
+    ``segment_pixels``: the sorted flat pixel indices of its segment. ``start``: region
+    coordinates to search from instead of the coarse grid (a warm start, ``perception.warm``)."""
     rc = config.refine
     prim = pg.primitive
     region = pg.region
@@ -116,11 +117,16 @@ def refine_pregrasp(pg: PreGrasp, cloud: EnvironmentCloud, segment_pixels: np.nd
 
     evaluate = _VolumeObjective(region, pts, nrm, reach, g_max, view, rc)
     bounds = region.bounds
-    axes = [np.linspace(lo, hi, rc.grid_steps) if hi > lo else np.array([0.0]) for lo, hi in bounds]
-    if len(axes) > 1 and isinstance(prim, CylinderPrimitive):
-        axes[1] = np.unique(np.r_[axes[1][:: max(1, len(axes[1]) // 3)], 0.0])
-    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(bounds))
-    grid = np.vstack([np.zeros(len(bounds)), grid])
+    if start is not None and len(start) == len(bounds):
+        grid = np.array([np.zeros(len(bounds)),
+                         [min(max(q, lo), hi) for q, (lo, hi) in zip(start, bounds, strict=True)]])
+    else:
+        axes = [np.linspace(lo, hi, rc.grid_steps) if hi > lo else np.array([0.0])
+                for lo, hi in bounds]
+        if len(axes) > 1 and isinstance(prim, CylinderPrimitive):
+            axes[1] = np.unique(np.r_[axes[1][:: max(1, len(axes[1]) // 3)], 0.0])
+        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(bounds))
+        grid = np.vstack([np.zeros(len(bounds)), grid])
     costs = evaluate(grid)[0]
     q0 = grid[int(np.argmin(costs))]
     if len(pts) and costs.min() < costs[0]:

@@ -329,3 +329,21 @@ def fit_planes(P: np.ndarray, N: np.ndarray, rng: np.random.Generator, iteration
     ok = _take(valid, best)
     return BatchFit(params={"point": p_fin, "normal": n_fin}, inliers=inl,
                     inlier_ratio=inl.mean(axis=1), cost=cost.mean(axis=1), ok=ok)
+
+
+def inlier_ratios(family: str, P: np.ndarray, N: np.ndarray, params: dict[str, np.ndarray],
+                  tau: float, cos_t: float) -> np.ndarray:
+    """(S,) inlier share of the given (S,) models of ``family`` ("plane": point, normal;
+    "sphere": center, radius; "cylinder": center, axis, radius) on (S, M, 3) points with
+    normals, by the inlier test of the fits above (how well last frame's primitive still
+    explains a segment: ``perception.warm``)."""
+    if family == "plane":
+        res = np.abs(_dot(P - params["point"][:, None], params["normal"][:, None]))
+        cos_n = np.abs(_dot(N, params["normal"][:, None]))
+    elif family == "sphere":
+        res, cos_n = _sphere_residuals(_components(P), _components(N), params["center"],
+                                       params["radius"])
+    else:
+        res, cos_n = _cylinder_residuals(_components(P), _components(N), params["center"],
+                                         params["axis"], params["radius"])
+    return _inliers(res, cos_n, tau, cos_t).mean(axis=1)

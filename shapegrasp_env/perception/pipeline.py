@@ -26,6 +26,7 @@ from shapegrasp_env.perception.normals import estimate_surface, point_image
 from shapegrasp_env.perception.pregrasp import PreGrasp, Region, pregrasps_for
 from shapegrasp_env.perception.segmentation import Segment, segment_soup
 from shapegrasp_env.perception.vec import clip01, norm
+from shapegrasp_env.perception.warm import WarmStart, WarmState
 
 
 @dataclass
@@ -39,6 +40,7 @@ class Detection:
     n_hypotheses: int = 0
     hypotheses: list[Hypothesis] = field(default_factory=list)  # camera frame, all descriptors
     segments: list[Segment] = field(default_factory=list)  # the soup, all threshold sets
+    warm: WarmState | None = None  # with ransac.warm_start: what the next frame starts from
 
     def by_strategy(self, strategy: str) -> list[PreGrasp]:
         """Pre-grasps of one strategy, best first."""
@@ -46,15 +48,22 @@ class Detection:
 
 
 class PerceptionPipeline:
-    """The paper's perception; ``detect`` is stateless (same input and seed, same output)."""
+    """The paper's perception; ``detect`` is stateless (same input and seed, same output) unless
+    ``ransac.warm_start`` is on and a ``previous`` detection is passed."""
 
     def __init__(self, config: PerceptionConfig | None = None) -> None:
         self.config = config or PerceptionConfig()
 
     def detect(self, depth: np.ndarray, intrinsics: CameraIntrinsics, world_T_camera: np.ndarray,
-               rng: np.random.Generator | None = None) -> Detection:
-        """Pre-grasps of one frame. ``rng`` drives RANSAC; default: seeded from the config."""
+               rng: np.random.Generator | None = None,
+               previous: Detection | None = None) -> Detection:
+        """Pre-grasps of one frame. ``rng`` drives RANSAC; default: seeded from the config.
+        ``previous``: the last frame's detection from the same still camera, used only with
+        ``ransac.warm_start`` (``perception.warm``; ignored otherwise)."""
         cfg = self.config
+        warm = None
+        if cfg.ransac.warm_start:
+            warm = WarmStart(previous.warm if previous is not None else None, depth.size, cfg)
         T = check_inputs(depth, intrinsics, world_T_camera)  # float64, rigid
         rng = rng if rng is not None else np.random.default_rng(cfg.ransac.seed)
         timings: dict[str, float] = {}
@@ -84,7 +93,7 @@ class PerceptionPipeline:
                                 cfg.segmentation.depth_floor, cfg.segmentation.max_segments,
                                 cfg.segmentation.duplicate_iou)
         lap("segmentation")
-        hyps = describe(surface, segments, intrinsics, cfg, rng, window)
+        hyps = describe(surface, segments, intrinsics, cfg, rng, window, warm)
         if support is not None:
             hyps = [h for h in hyps if not _part_of_support(h.primitive, support, cfg)]
         hyps = _suppress_duplicate_primitives(hyps)
@@ -117,7 +126,12 @@ class PerceptionPipeline:
                 if budget <= 0:
                     continue
                 budget -= 1
-                refine_pregrasp(pg, cloud, seg_pixels[pg.segment_id], cfg)
+                if warm is None:
+                    refine_pregrasp(pg, cloud, seg_pixels[pg.segment_id], cfg)
+                else:
+                    refine_pregrasp(pg, cloud, seg_pixels[pg.segment_id], cfg,
+                                    warm.previous_coords(*key))
+                    warm.remember_coords(*key, pg.region_coords)
                 refined[key] = (pg.region_coords, pg.g_points, pg.g_maxpoints, pg.e_surface)
         lap("refinement")
         if cfg.accessibility.enabled and candidates:
@@ -145,7 +159,7 @@ class PerceptionPipeline:
         timings["total"] = (clock() - t_start) * 1e3
         return Detection(pregrasps=world, timings_ms=timings, centroid=centroid,
                          n_segments=len(segments), n_hypotheses=len(hyps), hypotheses=hyps,
-                         segments=segments)
+                         segments=segments, warm=None if warm is None else warm.state)
 
 
 def _part_of_support(primitive, support: tuple[np.ndarray, float],
