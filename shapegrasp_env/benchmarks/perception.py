@@ -33,6 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--warmup", type=int, default=3, help="untimed repetitions first")
     parser.add_argument("--config", default=None, help="perception YAML preset")
     parser.add_argument("--seed", type=int, default=0, help="sensor-noise seed")
+    parser.add_argument("--warm-start", action="store_true",
+                        help="ransac.warm_start on: time a sequence of frames of the still "
+                             "camera (new sensor noise each), each given the previous detection")
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -40,7 +43,7 @@ def run(args: argparse.Namespace) -> dict:
         os.environ.setdefault(var, "1")
     import numpy as np
 
-    from shapegrasp_env.config import from_yaml
+    from shapegrasp_env.config import from_yaml, replace
     from shapegrasp_env.perception import CameraIntrinsics, PerceptionConfig, PerceptionPipeline
     from shapegrasp_env.perception.synthetic import (
         camera_on_sphere,
@@ -51,19 +54,27 @@ def run(args: argparse.Namespace) -> dict:
     if args.width < 32 or args.height < 24:
         raise ValueError(f"image too small: {args.width}x{args.height}")
     config = from_yaml(PerceptionConfig, args.config) if args.config else PerceptionConfig()
+    if args.warm_start:
+        config = replace(config, {"ransac": {"warm_start": True}})
     intr = CameraIntrinsics.from_fov(args.width, args.height, 58.0, 45.0)
     T = camera_on_sphere((0.0, 0.0, 0.05), 0.85, 50.0, 200.0)
     depth = render_depth(several_objects_scene(), intr, T, np.random.default_rng(args.seed))
     pipe = PerceptionPipeline(config)
-    for _ in range(args.warmup):
-        pipe.detect(depth, intr, T)
+    sequence = [depth]
+    if args.warm_start:  # the still camera's frames: the same scene, new noise each
+        noise = np.random.default_rng(args.seed + 1)
+        sequence += [render_depth(several_objects_scene(), intr, T, noise)
+                     for _ in range(args.warmup + args.frames - 1)]
+    det = None
+    for k in range(args.warmup):
+        det = pipe.detect(sequence[k % len(sequence)], intr, T, previous=det)
     floor = _BackProjection(intr)
     floor.run(depth)
     totals, cpu, floors, stages = [], [], [], {}
-    det = None
-    for _ in range(args.frames):
+    for k in range(args.frames):
+        frame = sequence[(args.warmup + k) % len(sequence)]
         t0, c0 = time.perf_counter(), time.process_time()
-        det = pipe.detect(depth, intr, T)
+        det = pipe.detect(frame, intr, T, previous=det)
         totals.append((time.perf_counter() - t0) * 1e3)
         cpu.append((time.process_time() - c0) * 1e3)
         floors.append(floor.run(depth) * 1e3)
@@ -88,6 +99,7 @@ def run(args: argparse.Namespace) -> dict:
         "pregrasps": len(det.pregrasps) if det else 0,
         "strategies": sorted({p.strategy for p in det.pregrasps}) if det else [],
         "threads": os.environ.get("OMP_NUM_THREADS"),
+        "warm_start": bool(args.warm_start),
     }
 
 

@@ -325,6 +325,8 @@ class ShapeGraspEnv(gym.Env):
         perceive_ms = sensor_ms = 0.0
         dt = 1.0 / cfg.sensor_hz
         stable = []
+        # ransac.warm_start: each frame starts from the last one of this viewpoint
+        warm, previous = cfg.perception.ransac.warm_start, None
         for i in range(cfg.frames_per_viewpoint):
             if i > 0:
                 self._hold_still(dt)
@@ -333,8 +335,10 @@ class ShapeGraspEnv(gym.Env):
                 sensor_ms += (time.perf_counter() - t1) * 1e3
             t1 = time.perf_counter()
             det = self.pipeline.detect(
-                frame.depth, frame.intrinsics, frame.world_T_camera, rng=self.np_random
+                frame.depth, frame.intrinsics, frame.world_T_camera, rng=self.np_random,
+                previous=previous,
             )
+            previous = det if warm else None
             stable = tracker.update(det.pregrasps, timestamp=i * dt)
             perceive_ms += (time.perf_counter() - t1) * 1e3
         self._sim_time += cfg.frames_per_viewpoint * dt

@@ -97,6 +97,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="object placement (default: the scenario's, random)")
     p.add_argument("--no-refine", action="store_true",
                    help="switch off the environment-constraint refinement (ablation)")
+    p.add_argument("--warm-start", action="store_true",
+                   help="perception warm start across the frames of a viewpoint "
+                        "(ransac.warm_start, docs/perception.md)")
     p.add_argument("--threshold", type=number_arg(float, 0.0, 1.0), default=DEFAULT_THRESHOLD,
                    help=f"confidence threshold of the scripted policies (default "
                         f"{DEFAULT_THRESHOLD})")
@@ -160,8 +163,13 @@ def env_kwargs_from_args(args: argparse.Namespace) -> dict[str, Any]:
         kwargs["hold_s"] = args.hold_s
     if args.placement:
         kwargs["placement"] = args.placement
+    perception: dict[str, Any] = {}
     if args.no_refine:
-        kwargs["perception"] = {"refine": {"enabled": False}}
+        perception["refine"] = {"enabled": False}
+    if args.warm_start:
+        perception["ransac"] = {"warm_start": True}
+    if perception:
+        kwargs["perception"] = perception
     return kwargs
 
 
