@@ -77,6 +77,24 @@ def test_centroid_baseline_aims_at_the_object():
     assert np.linalg.norm(pg2.primitive.center - pg.primitive.center) < 0.01
 
 
+
+def test_detect_without_the_centroid_changes_nothing_else():
+    """``detect(..., centroid=False)`` (the env's per-frame call: its centroid candidate comes
+    from the last frame) leaves out only the centroid: the same pre-grasps, the same draws."""
+    from shapegrasp_env.perception import PerceptionPipeline
+
+    depth, T, _ = frame("box", 0.8, 45.0, 30.0, seed=3)
+    pipe = PerceptionPipeline()
+    rng_with, rng_without = np.random.default_rng(7), np.random.default_rng(7)
+    with_centroid = pipe.detect(depth, INTRINSICS, T, rng_with)
+    without = pipe.detect(depth, INTRINSICS, T, rng_without, centroid=False)
+    assert with_centroid.centroid is not None and without.centroid is None
+    assert with_centroid.pregrasps and len(without.pregrasps) == len(with_centroid.pregrasps)
+    for a, b in zip(with_centroid.pregrasps, without.pregrasps, strict=True):
+        assert a.strategy == b.strategy and a.score == b.score
+        np.testing.assert_array_equal(a.pose, b.pose)
+    assert rng_with.bit_generator.state == rng_without.bit_generator.state
+
 def test_centroid_baseline_picks_the_largest_cluster():
     T = camera_on_sphere((0, 0, 0.05), 0.8, 50.0, 0.0)
     shapes = [table_scene(), Sphere((0.1, 0.1, 0.06), 0.06), Sphere((-0.1, -0.1, 0.02), 0.02)]

@@ -334,9 +334,9 @@ class ShapeGraspEnv(gym.Env):
                 frame = sensor.capture(scene.data, self.np_random)
                 sensor_ms += (time.perf_counter() - t1) * 1e3
             t1 = time.perf_counter()
-            det = self.pipeline.detect(
+            det = self.pipeline.detect(  # the centroid candidate comes from the last frame
                 frame.depth, frame.intrinsics, frame.world_T_camera, rng=self.np_random,
-                previous=previous,
+                previous=previous, centroid=False,
             )
             previous = det if warm else None
             stable = tracker.update(det.pregrasps, timestamp=i * dt)

@@ -56,10 +56,12 @@ class PerceptionPipeline:
 
     def detect(self, depth: np.ndarray, intrinsics: CameraIntrinsics, world_T_camera: np.ndarray,
                rng: np.random.Generator | None = None,
-               previous: Detection | None = None) -> Detection:
+               previous: Detection | None = None, centroid: bool | None = None) -> Detection:
         """Pre-grasps of one frame. ``rng`` drives RANSAC; default: seeded from the config.
         ``previous``: the last frame's detection from the same still camera, used only with
-        ``ransac.warm_start`` (``perception.warm``; ignored otherwise)."""
+        ``ransac.warm_start`` (``perception.warm``; ignored otherwise). ``centroid``: whether
+        to compute the centroid baseline's candidate (default ``centroid.enabled``); it draws
+        nothing from ``rng``, so leaving it out changes nothing else."""
         cfg = self.config
         warm = None
         if cfg.ransac.warm_start:
@@ -152,12 +154,12 @@ class PerceptionPipeline:
         candidates.sort(key=lambda p: -p.score)
         candidates = _suppress_duplicates(candidates)[: cfg.pregrasp.max_pregrasps]
         world = [_to_world(p, T) for p in candidates]
-        centroid = None
-        if cfg.centroid.enabled:
-            centroid = centroid_from_points(points, valid, T, support, cfg)
+        centroid_candidate = None
+        if cfg.centroid.enabled if centroid is None else centroid:
+            centroid_candidate = centroid_from_points(points, valid, T, support, cfg)
         lap("centroid")
         timings["total"] = (clock() - t_start) * 1e3
-        return Detection(pregrasps=world, timings_ms=timings, centroid=centroid,
+        return Detection(pregrasps=world, timings_ms=timings, centroid=centroid_candidate,
                          n_segments=len(segments), n_hypotheses=len(hyps), hypotheses=hyps,
                          segments=segments, warm=None if warm is None else warm.state)
 
