@@ -44,12 +44,12 @@ def _cpu_s(fn) -> float:
 
 def test_repeated_scene_builds_reuse_the_processed_mesh() -> None:
     """A 40k-triangle object: the first build processes the mesh (~0.3 s of CPU), every later
-    one (each env reset) finds it in MuJoCo's cache and costs a small fraction of that."""
+    one (each env reset) finds it in MuJoCo's cache and costs a small fraction of that
+    (compared within the run: an absolute bound failed on a loaded machine)."""
     obj = _ellipsoid_object(40_000, seed=1)
     placed = _placed(obj)
     first = _cpu_s(lambda: scene.build_scene("table", placed))
     again = [_cpu_s(lambda: scene.build_scene("table", placed)) for _ in range(3)]
-    assert max(again) < 0.1, (first, again)
     assert max(again) < first / 3, (first, again)
 
 

@@ -247,3 +247,23 @@ def test_procedural_classes_flag_reaches_the_env_and_bad_lists_are_one_line_erro
         err = capsys.readouterr().err
         assert says in err and "Traceback" not in err
     assert not (tmp_path / "run" / "episodes.jsonl").exists()
+
+
+def test_perception_flags_reach_the_env_from_every_command() -> None:
+    """``--warm-start`` and ``--no-refine`` become the env's perception overrides for
+    evaluate, collect and probe alike (they share ``env_kwargs_from_args``), and the env
+    builds with them; without them no perception override is passed."""
+    from shapegrasp_env.envs.config import scenario_config
+    from shapegrasp_env.evaluation.collect_cli import build_collect_parser, build_probe_parser
+    from shapegrasp_env.evaluation.evaluate import env_kwargs_from_args
+
+    common = ["--scenario", "table", "--episodes", "1", "--seed", "0", "--out", "x"]
+    for parser, more in ((build_parser(), ["--policy", "descriptor"]),
+                         (build_collect_parser(), []), (build_probe_parser(), [])):
+        base = common + more
+        kwargs = env_kwargs_from_args(parser.parse_args(base + ["--warm-start", "--no-refine"]))
+        assert kwargs["perception"] == {"ransac": {"warm_start": True},
+                                        "refine": {"enabled": False}}
+        config = scenario_config("table", **kwargs)
+        assert config.perception.ransac.warm_start and not config.perception.refine.enabled
+        assert "perception" not in env_kwargs_from_args(parser.parse_args(base))

@@ -209,6 +209,9 @@ def _add_common(p: argparse.ArgumentParser) -> None:
                    help="object placement (default: the scenario's, random)")
     p.add_argument("--no-refine", action="store_true",
                    help="switch off the environment-constraint refinement (ablation)")
+    p.add_argument("--warm-start", action="store_true",
+                   help="perception warm start across the frames of a viewpoint "
+                        "(ransac.warm_start, docs/perception.md)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 

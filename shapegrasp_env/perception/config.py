@@ -114,10 +114,10 @@ class RansacConfig:
     flat_inlier_ratio: float = 0.95
     flat_rms_fraction: float = 0.35
     # Warm start across frames of a still camera (off by default; perception/warm.py):
-    # ``detect(..., previous=...)`` starts a segment's fits from the previous frame's
-    # primitives when it overlaps a previous segment by ``warm_iou`` (IoU) and the refit
-    # keeps its inlier ratio within ``warm_ratio_drop`` of the previous one; only the rest
-    # are drawn by RANSAC. The environment refinement starts from the previous coordinates.
+    # ``detect(..., previous=...)`` keeps a segment's previous hypotheses when it overlaps a
+    # previous segment by ``warm_iou`` (IoU) and the previous primitives' inlier ratio on its
+    # points is at most ``warm_ratio_drop`` below the ratio of their fit; only the rest are
+    # fitted by RANSAC. The environment refinement starts from the previous coordinates.
     warm_start: bool = False
     warm_iou: float = 0.8
     warm_ratio_drop: float = 0.1
