@@ -347,7 +347,7 @@ def box_hit_counts(product, offset, half_x, half_y, z_back, z_front):
     """``environment.sweep_collisions``' test of one chunk of p poses: ``product`` (3p, n)
     holds the points' coordinates along the poses' x axes, then y, then z axes, ``offset``
     (3p,) the origins' coordinates; per pose the points with ``|x| < half_x``,
-    ``|y| < half_y`` and ``-z_back < z < z_front`` (``local = product - offset``), counted
+    ``|y| < half_y`` and ``z_back < z < z_front`` (``local = product - offset``), counted
     without the (3p, n) difference and mask arrays."""
     p = len(offset) // 3
     n = product.shape[1]
