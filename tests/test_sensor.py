@@ -639,6 +639,45 @@ def test_compiled_noise_draws_what_the_numpy_noise_draws() -> None:
             assert ((out["1"] == 0) & (z > 0.4) & (z < 3.4)).any()  # dropouts, shadow
 
 
+def test_compiled_dot_products_sum_as_numpys_einsum() -> None:
+    """``write_cast`` and ``corner_planes`` take the normal . ray dot products themselves
+    (``sensor_jit._dot3``): they must give the numpy path's images bit for bit, einsum's
+    rounding included, on rows of every magnitude with zeros of both signs, infinities and
+    NaN (whose sign the einsum's loops do not keep alike; the cosines take its absolute
+    value)."""
+    from shapegrasp_env.perception.camera import CameraIntrinsics
+    from shapegrasp_env.sim import sensor_jit
+    from shapegrasp_env.sim.coarse_grid import CoarseGrid
+
+    assert sensor_jit.AVAILABLE, "numba is not installed: pip install -e '.[dev]' (or '.[fast]')"
+    grid = CoarseGrid(CameraIntrinsics.from_fov(320, 240, 58.0, 45.0), 4, 3.5)
+    rng = np.random.default_rng(3)
+    special = np.array([0.0, -0.0, np.inf, -np.inf, np.nan, 5e-324, 1e300])
+    for n in (1, 3, 4941, 60_000):
+        scale = 10.0 ** rng.uniform(-8, 8, (n, 1))
+        normals, vec = rng.standard_normal((n, 3)) * scale, rng.standard_normal((n, 3))
+        for a in (normals, vec):
+            odd = rng.random((n, 3)) < 0.05
+            a[odd] = rng.choice(special, odd.sum())
+        dist = np.where(rng.random(n) < 0.2, -1.0, rng.uniform(0.01, 5.0, n))
+        pix = rng.choice(grid.width * grid.height, n, replace=False)
+        images = []
+        for flag in ("0", "1"):
+            depth = np.zeros(grid.width * grid.height, np.float32)
+            cos = np.zeros_like(depth)
+            with _jit(flag), np.errstate(over="ignore", invalid="ignore"):
+                grid._write_cast(pix, dist, normals, vec, depth, cos)
+                inv, plane = grid._corner_planes(dist, normals, vec)
+            images.append([x.view(np.uint32).copy() for x in (depth, cos, inv, plane)])
+        for numpy_image, compiled_image in zip(*images, strict=True):
+            np.testing.assert_array_equal(compiled_image, numpy_image)
+        finite = np.isfinite(normals).all(1) & np.isfinite(vec).all(1)
+        dots = np.einsum("ij,ij->i", normals[finite], vec[finite])
+        rows = min(int(finite.sum()), 2000)
+        mine = np.array([sensor_jit._dot3(normals[finite], vec[finite], i) for i in range(rows)])
+        np.testing.assert_array_equal(mine.view(np.uint64), dots[: mine.size].view(np.uint64))
+
+
 def test_compiled_normal_draws_are_numpys() -> None:
     """``sensor_jit.standard_normals`` gives numpy's float32 ``standard_normal`` stream and
     leaves the generator where numpy leaves it, also from a half-used 64-bit draw; seed 5

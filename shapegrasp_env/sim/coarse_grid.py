@@ -199,13 +199,13 @@ class CoarseGrid:
     def _corner_planes(cd: np.ndarray, cn: np.ndarray, vec_c: np.ndarray):
         """Per grid corner: float32 inverse depth (0: no hit) and ``|c|``, c = z (n . r), from
         which the cosines of a planar cell follow (``|c| (1/z) / |r|``)."""
-        dots = np.einsum("ij,ij->i", cn, vec_c)  # numpy's summation order, in both paths
         f32 = np.float32
         inv = np.empty(cd.shape, dtype=f32)
-        if sensor_jit.ENABLED:
+        if sensor_jit.ENABLED:  # the dot products in the kernel, summed as the einsum sums
             plane = np.empty(cd.shape, dtype=f32)
-            sensor_jit.corner_planes(cd, dots, inv, plane)
+            sensor_jit.corner_planes(cd, cn, vec_c, inv, plane)
             return inv, plane
+        dots = np.einsum("ij,ij->i", cn, vec_c)
         inv.fill(0.0)
         np.divide(f32(1.0), cd, out=inv, where=cd > 0, casting="unsafe")
         return inv, np.abs((cd * dots).astype(f32))
@@ -216,8 +216,8 @@ class CoarseGrid:
         f32 = np.float32
         far = f32(self.max_range)
         if sensor_jit.ENABLED:
-            dots = np.einsum("ij,ij->i", normals, vec)  # numpy's summation order, as _cos
-            sensor_jit.write_cast(pix, dist, dots, self._rinv, far, depth, cos)
+            # the dot products in the kernel, summed as _cos's einsum sums (sensor_jit._dot3)
+            sensor_jit.write_cast(pix, dist, normals, vec, self._rinv, far, depth, cos)
             return
         z = np.maximum(dist.astype(f32), f32(0.0))
         z[z > far] = 0.0

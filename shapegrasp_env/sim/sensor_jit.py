@@ -380,23 +380,35 @@ def pixels_to_cast(uniform, tile_pix, need):
 
 
 @compile_if_available
-def corner_planes(dist, dots, inv, plane):
+def _dot3(a, b, i):
+    """``np.einsum("ij,ij->i", a, b)[i]`` of (n, 3) float64 rows, summed as numpy's einsum
+    sums three terms (its two-lane loop: the first and third product, then the second).
+    Equal to the einsum bit for bit but for the sign of a NaN (its operands' order differs
+    in some of numpy's loops); the callers take the absolute value, which makes that equal
+    too (``tests/test_sensor.py`` checks it on random rows, NaN and signed zeros included)."""
+    return (a[i, 0] * b[i, 0] + a[i, 2] * b[i, 2]) + a[i, 1] * b[i, 1]
+
+
+@compile_if_available
+def corner_planes(dist, normals, vec, inv, plane):
     """``CoarseGrid._corner_planes``: per grid corner the float32 inverse depth (1 / the
     float64 ray parameter ``dist``, rounded; 0 where it is not > 0) and ``|float32(dist *
-    dots)|`` (``dots``: normal . ray, from numpy's einsum). Writes ``inv`` and ``plane``."""
+    dots)|`` (``dots``: normal . ray, as numpy's einsum gives it: ``_dot3``). Writes ``inv``
+    and ``plane``."""
     zero = np.float32(0.0)
     for i in range(dist.shape[0]):
         d = dist[i]
         inv[i] = np.float32(1.0 / d) if d > 0 else zero
-        plane[i] = abs(np.float32(d * dots[i]))
+        plane[i] = abs(np.float32(d * _dot3(normals, vec, i)))
 
 
 @compile_if_available
-def write_cast(pix, dist, dots, rinv, far, depth, cos):
+def write_cast(pix, dist, normals, vec, rinv, far, depth, cos):
     """``CoarseGrid._write_cast``: for each cast ray i at pixel ``pix[i]``, z = the float32
     ray parameter ``dist[i]`` (as ``np.maximum(z, 0)``: no hit, -1, gives 0), 0 where it
-    is > ``far``; |cos incidence| = |float32 ``dots[i]``| * ``rinv[pixel]``. Writes into the
-    flat float32 images ``depth`` and ``cos``."""
+    is > ``far``; |cos incidence| = |float32 normal . ray| * ``rinv[pixel]`` (the dot
+    product as numpy's einsum gives it: ``_dot3``). Writes into the flat float32 images
+    ``depth`` and ``cos``."""
     zero = np.float32(0.0)
     for i in range(pix.shape[0]):
         k = pix[i]
@@ -404,7 +416,7 @@ def write_cast(pix, dist, dots, rinv, far, depth, cos):
         if not (z >= zero or z != z):  # np.maximum keeps its first argument unless less
             z = zero
         depth[k] = zero if z > far else z
-        cos[k] = abs(np.float32(dots[i])) * rinv[k]
+        cos[k] = abs(np.float32(_dot3(normals, vec, i))) * rinv[k]
 
 
 # ``cull_view``'s error bounds: a float64 dot product of three terms computed in another order
