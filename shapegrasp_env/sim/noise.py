@@ -121,10 +121,12 @@ def projector_shadow(
     shadowed pixel, and only they are scanned. ``work``: reuse its arrays (the result is one).
     """
     work = work or Workspace()
-    if sensor_jit.ENABLED and z.dtype == np.float32:
-        shadow = work.get("shadow", z.shape, bool)
-        z = np.ascontiguousarray(z)
-        sensor_jit.projector_shadow(z, np.float32(fx * baseline_m), side < 0, shadow)
+    if sensor_jit.ENABLED and z.dtype == np.float32:  # the scan that cuts them, on a copy
+        cut = work.get("shadow_cut", z.shape)
+        np.copyto(cut, z)
+        sensor_jit.cut_shadow(cut, np.float32(fx * baseline_m), side < 0)
+        shadow = np.greater(z, 0, out=work.get("shadow", z.shape, bool))
+        shadow &= cut == 0
         return shadow
     if side < 0:  # mirror the problem so the projector is always to the right
         z = z[:, ::-1]

@@ -68,28 +68,6 @@ def interpolate_planes(inv, bi, bj, wv0, wv1, wu0, wu1, plane, c00, rinv, far, d
 
 
 @compile_if_available
-def projector_shadow(z, fb, reverse, shadow):
-    """``noise.projector_shadow``: ``shadow[v, u]`` iff ``z[v, u] > 0`` and some pixel right
-    of it in the row (left of it if ``reverse``: the row mirrored) has a projector column
-    ``u' - fb / z'`` at or left of its own; a running minimum per row, from the far end.
-    ``fb`` is float32; ``shadow`` is written."""
-    height, width = z.shape
-    for v in range(height):
-        ahead = np.float32(np.inf)  # min of the projector columns further along the row
-        for step in range(width):
-            col = width - 1 - step  # column in the (mirrored) row
-            u = step if reverse else col
-            here = z[v, u]
-            if here > 0:
-                proj = np.float32(col) - fb / here
-                shadow[v, u] = proj >= ahead
-                if proj < ahead:
-                    ahead = proj
-            else:
-                shadow[v, u] = False
-
-
-@compile_if_available
 def edge_band(z, threshold, band):
     """``noise.edge_band``: pixels with a neighbour (4-connected) whose depth differs by more
     than ``threshold`` (float32). ``band`` (bool, same shape) is written."""
@@ -113,9 +91,12 @@ def edge_band(z, threshold, band):
 
 @compile_if_available
 def cut_shadow(z, fb, reverse):
-    """``projector_shadow`` applied in place: the pixels of ``z`` (H, W float32) that the
-    projector cannot light are set to 0. The scan decides each pixel from the pixels further
-    along its row alone and never reads it again, so zeroing it at once changes nothing."""
+    """``noise.projector_shadow`` applied in place: the pixels of ``z`` (H, W float32) that
+    the projector cannot light are set to 0. A pixel ``z[v, u] > 0`` is shadowed iff some
+    pixel right of it in the row (left of it if ``reverse``: the row mirrored) has a projector
+    column ``u' - fb / z'`` at or left of its own: a running minimum per row, from the far
+    end (``fb`` float32). The scan decides each pixel from the pixels further along its row
+    alone and never reads it again, so zeroing it at once changes nothing."""
     height, width = z.shape
     for v in range(height):
         ahead = np.float32(np.inf)
