@@ -86,3 +86,11 @@ def test_other_image_size_starts_cold():
                       np.random.default_rng(0))
     det = WARM.detect(d2, small, T2, previous=det0)
     assert det.warm.reused == 0
+
+
+def test_bad_input_gets_the_input_check_with_the_warm_start_on():
+    """The warm start sets up after the input check, so a bad frame gets its clear error."""
+    (d0, T, _), = _ball_frames(1)
+    prev = WARM.detect(d0, INTRINSICS, T, rng=np.random.default_rng(1))
+    with pytest.raises(ValueError, match="numpy array"):
+        WARM.detect(d0.tolist(), INTRINSICS, T, previous=prev)

@@ -63,10 +63,10 @@ class PerceptionPipeline:
         to compute the centroid baseline's candidate (default ``centroid.enabled``); it draws
         nothing from ``rng``, so leaving it out changes nothing else."""
         cfg = self.config
+        T = check_inputs(depth, intrinsics, world_T_camera)  # float64, rigid
         warm = None
         if cfg.ransac.warm_start:
             warm = WarmStart(previous.warm if previous is not None else None, depth.size, cfg)
-        T = check_inputs(depth, intrinsics, world_T_camera)  # float64, rigid
         rng = rng if rng is not None else np.random.default_rng(cfg.ransac.seed)
         timings: dict[str, float] = {}
         clock = time.perf_counter
@@ -128,11 +128,9 @@ class PerceptionPipeline:
                 if budget <= 0:
                     continue
                 budget -= 1
-                if warm is None:
-                    refine_pregrasp(pg, cloud, seg_pixels[pg.segment_id], cfg)
-                else:
-                    refine_pregrasp(pg, cloud, seg_pixels[pg.segment_id], cfg,
-                                    warm.previous_coords(*key))
+                start = None if warm is None else warm.previous_coords(*key)
+                refine_pregrasp(pg, cloud, seg_pixels[pg.segment_id], cfg, start)
+                if warm is not None:
                     warm.remember_coords(*key, pg.region_coords)
                 refined[key] = (pg.region_coords, pg.g_points, pg.g_maxpoints, pg.e_surface)
         lap("refinement")

@@ -64,6 +64,7 @@ class WarmStart:
         self.matched = np.zeros(0, dtype=np.intp)
         self.state: WarmState | None = None
         self._index_of_id: dict[int, int] = {}
+        self._reused: set[int] = set()  # this frame's segments that kept their previous fits
 
     def match(self, segments: list[Segment]) -> np.ndarray:
         """Per segment the index of the previous frame's segment it overlaps by at least
@@ -143,7 +144,7 @@ class WarmStart:
         for i in self._reused:
             j = self.matched[i]
             seg_fits[i] = self.previous.fits[j]
-            seg_hyps[i] = [h for h in self.previous.hypotheses[j]]
+            seg_hyps[i] = list(self.previous.hypotheses[j])
         for k, i in enumerate(todo):
             for family, fit in fits.items():
                 if fit is not None and fit.ok[k]:
