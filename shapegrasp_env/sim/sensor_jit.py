@@ -394,7 +394,7 @@ def write_cast(pix, dist, normals, vec, rinv, far, depth, cos):
     for i in range(pix.shape[0]):
         k = pix[i]
         z = np.float32(dist[i])
-        if not (z >= zero or z != z):  # np.maximum keeps its first argument unless less
+        if z < zero:  # np.maximum(z, 0): a NaN stays NaN
             z = zero
         depth[k] = zero if z > far else z
         cos[k] = abs(np.float32(_dot3(normals, vec, i))) * rinv[k]
