@@ -122,8 +122,10 @@ def test_cli_errors_are_one_line_and_other_settings_are_refused(collected, tmp_p
                                                                 capsys) -> None:
     out, _ = collected
     base = ["--scenario", "table", "--seed", "1", "--fast", "--no-progress"]
-    assert collect_main([*base, "--episodes", "0", "--out", str(tmp_path / "a")]) == 2
-    assert "episodes must be >= 1" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:  # argparse's usage error, as evaluate.py's
+        collect_main([*base, "--episodes", "0", "--out", str(tmp_path / "a")])
+    assert exit_info.value.code == 2
+    assert "--episodes: must be >= 1" in capsys.readouterr().err
     assert collect_main([*base, "--episodes", "2", "--out", str(out)]) == 2  # other kwargs
     err = capsys.readouterr().err.strip()
     assert err.startswith("error:") and "other settings" in err and "\n" not in err

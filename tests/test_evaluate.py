@@ -267,3 +267,31 @@ def test_perception_flags_reach_the_env_from_every_command() -> None:
         config = scenario_config("table", **kwargs)
         assert config.perception.ransac.warm_start and not config.perception.refine.enabled
         assert "perception" not in env_kwargs_from_args(parser.parse_args(base))
+
+
+def test_collect_and_probe_check_their_numbers_as_evaluate_does(capsys) -> None:
+    """The three commands share their env flags (``add_env_arguments``): each has every flag
+    ``evaluate.py`` gives the env, and a seed, episode count or set size out of range is the
+    same one-line usage error in each (collect once took ``--seed -1``)."""
+    from shapegrasp_env.evaluation.collect_cli import build_collect_parser, build_probe_parser
+
+    def flags(parser) -> set[str]:
+        return {s for a in parser._actions for s in a.option_strings}
+
+    env_flags = {"--objects", "--objects-dir", "--procedural", "--procedural-seed",
+                 "--procedural-classes", "--fast", "--hold-s", "--placement", "--no-refine",
+                 "--warm-start"}
+    common = ["--scenario", "table", "--out", "x"]
+    for parser, more in ((build_parser(), ["--policy", "descriptor"]),
+                         (build_collect_parser(), []), (build_probe_parser(), [])):
+        assert env_flags <= flags(parser)
+        for bad, says in ((["--episodes", "0", "--seed", "0"], "--episodes: must be >= 1"),
+                          (["--episodes", "1", "--seed", "-1"], "--seed: must be in"),
+                          (["--episodes", "1", "--seed", "0", "--procedural", "0"],
+                           "--procedural: must be >= 1"),
+                          (["--episodes", "1", "--seed", "0", "--hold-s", "nan"],
+                           "--hold-s: must be finite")):
+            with pytest.raises(SystemExit) as exit_info:
+                parser.parse_args(common + more + bad)
+            assert exit_info.value.code == 2
+            assert says in capsys.readouterr().err

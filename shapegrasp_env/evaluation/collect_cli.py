@@ -27,8 +27,11 @@ from shapegrasp_env.envs.config import scenario_config
 from shapegrasp_env.evaluation import collection
 from shapegrasp_env.evaluation.backends import BACKENDS, JobFailure, map_unordered
 from shapegrasp_env.evaluation.evaluate import (
-    add_procedural_classes_argument,
+    POSITIVE_INT,
+    SEED,
+    add_env_arguments,
     env_kwargs_from_args,
+    number_arg,
 )
 from shapegrasp_env.evaluation.provenance import run_provenance
 from shapegrasp_env.evaluation.runlock import LOCK_FILE, run_lock
@@ -189,29 +192,14 @@ def _write_json(path: Path, payload: dict[str, Any]) -> None:
 # --------------------------------------------------------------------------------- CLIs
 def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", required=True, choices=SCENARIOS)
-    src = p.add_mutually_exclusive_group()
-    src.add_argument("--objects", help="comma-separated named objects (default: all 38)")
-    src.add_argument("--objects-dir", help="every .obj/.stl in DIR is one object (metres)")
-    src.add_argument("--procedural", type=int, metavar="N", help="N generated objects")
-    p.add_argument("--procedural-seed", type=int, default=0,
-                   help="seed of the generated object set (default 0)")
-    add_procedural_classes_argument(p)
-    p.add_argument("--episodes", type=int, required=True)
-    p.add_argument("--seed", type=int, required=True, help="base seed; episode i uses seed+i")
-    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    add_env_arguments(p)
+    p.add_argument("--episodes", type=POSITIVE_INT, required=True)
+    p.add_argument("--seed", type=SEED, required=True,
+                   help="base seed (>= 0); episode i uses seed+i")
+    p.add_argument("--workers", type=POSITIVE_INT, default=1,
+                   help="worker processes (default 1)")
     p.add_argument("--backend", choices=BACKENDS, default="process")
     p.add_argument("--out", required=True, help="output folder (a rerun resumes it)")
-    p.add_argument("--fast", action="store_true",
-                   help="fast observation (0.6 s at 5 Hz instead of the paper's 3 s at 10 Hz)")
-    p.add_argument("--hold-s", type=float,
-                   help="hold time after the lift, s (default: the paper's 10 s)")
-    p.add_argument("--placement", choices=("random", "upright", "lying"),
-                   help="object placement (default: the scenario's, random)")
-    p.add_argument("--no-refine", action="store_true",
-                   help="switch off the environment-constraint refinement (ablation)")
-    p.add_argument("--warm-start", action="store_true",
-                   help="perception warm start across the frames of a viewpoint "
-                        "(ransac.warm_start, docs/perception.md)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -259,7 +247,7 @@ def build_probe_parser() -> argparse.ArgumentParser:
     _add_common(p)
     p.add_argument("--all-viewpoints", action="store_true",
                    help="probe the table at every viewpoint (default: the first one only)")
-    p.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD,
+    p.add_argument("--threshold", type=number_arg(float, 0.0, 1.0), default=DEFAULT_THRESHOLD,
                    help=f"descriptor threshold (default {DEFAULT_THRESHOLD})")
     p.add_argument("--label", help="name of the object set in the report (default: from flags)")
     return p

@@ -65,14 +65,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--policy", required=True, choices=POLICY_NAMES)
     p.add_argument("--model", help="model .zip of policy 'learned' (default: the selector "
                    "shipped in policies/models/)")
-    src = p.add_mutually_exclusive_group()
-    src.add_argument("--objects", help="comma-separated named objects (default: all 38)")
-    src.add_argument("--objects-dir", help="every .obj/.stl in DIR is one object (metres)")
-    src.add_argument("--procedural", type=POSITIVE_INT, metavar="N",
-                     help="N generated objects")
-    p.add_argument("--procedural-seed", type=SEED, default=0,
-                   help="seed of the generated object set (default 0)")
-    add_procedural_classes_argument(p)
     p.add_argument("--episodes", type=POSITIVE_INT, required=True)
     p.add_argument("--seed", type=SEED, required=True,
                    help="base seed (>= 0); episode i uses seed+i")
@@ -89,6 +81,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted run in OUT (needs its run.json; same settings "
                         "required)")
+    add_env_arguments(p)
+    p.add_argument("--threshold", type=number_arg(float, 0.0, 1.0), default=DEFAULT_THRESHOLD,
+                   help=f"confidence threshold of the scripted policies (default "
+                        f"{DEFAULT_THRESHOLD})")
+    p.add_argument("--single-view", action="store_true",
+                   help="decide at the starting viewpoint only (the paper's per-view protocol): "
+                        "'next viewpoint' there ends the episode as 'no grasp predicted'")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def add_env_arguments(p: argparse.ArgumentParser) -> None:
+    """The env's flags (object set, observation, hold, placement, perception switches), shared
+    by ``evaluate.py``, ``collect.py`` and ``probe.py`` so that every flag
+    ``env_kwargs_from_args`` reads exists in each of them, with the same checks."""
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--objects", help="comma-separated named objects (default: all 38)")
+    src.add_argument("--objects-dir", help="every .obj/.stl in DIR is one object (metres)")
+    src.add_argument("--procedural", type=POSITIVE_INT, metavar="N",
+                     help="N generated objects")
+    p.add_argument("--procedural-seed", type=SEED, default=0,
+                   help="seed of the generated object set (default 0)")
+    add_procedural_classes_argument(p)
     p.add_argument("--fast", action="store_true",
                    help="fast env config (0.6 s observation at 5 Hz instead of 3 s at 10 Hz)")
     p.add_argument("--hold-s", type=number_arg(float, 0.0),
@@ -100,14 +115,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--warm-start", action="store_true",
                    help="perception warm start across the frames of a viewpoint "
                         "(ransac.warm_start, docs/perception.md)")
-    p.add_argument("--threshold", type=number_arg(float, 0.0, 1.0), default=DEFAULT_THRESHOLD,
-                   help=f"confidence threshold of the scripted policies (default "
-                        f"{DEFAULT_THRESHOLD})")
-    p.add_argument("--single-view", action="store_true",
-                   help="decide at the starting viewpoint only (the paper's per-view protocol): "
-                        "'next viewpoint' there ends the episode as 'no grasp predicted'")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    return p
 
 
 def add_procedural_classes_argument(p: argparse.ArgumentParser) -> None:
