@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import gzip
 import json
+import shutil
 
 import gymnasium as gym
 import numpy as np
@@ -77,6 +78,23 @@ def test_a_killed_and_resumed_collection_equals_one_run(collected, tmp_path) -> 
     run = json.loads((out / "run.json").read_text())
     assert run["episodes"] == 2 and run["provenance"]["git"]
     assert run["resolved_config"]["n_viewpoints"] == 2
+
+
+def test_a_damaged_shard_is_named_with_the_way_to_collect_it_again(collected,
+                                                                   tmp_path) -> None:
+    """A shard cut short or overwritten after it was written (a bad copy, a full disk) is a
+    ValueError naming the file, the episode and the remedy, not zipfile's bare BadZipFile."""
+    out, _ = collected
+    copy = tmp_path / "damaged"
+    shutil.copytree(out, copy)
+    shard = collection.shard_path(copy, 1)
+    for damage in (shard.read_bytes()[:200], b"not a zip file"):
+        shard.write_bytes(damage)
+        with pytest.raises(ValueError, match=r"ep_000001\.npz is not a readable shard.*"
+                                             r"collect episode 1 again"):
+            collection.load_collection(copy)
+    shard.unlink()  # what the message says: the rerun collects that episode again
+    assert collection.done_episodes(copy) == {0}
 
 
 def test_two_worker_processes_collect_the_same_arrays(collected, tmp_path) -> None:

@@ -62,6 +62,8 @@ from __future__ import annotations
 import json
 import os
 import re
+import zipfile
+import zlib
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -188,8 +190,10 @@ def load_collection(directory: str | Path,
         try:
             with np.load(path, allow_pickle=False) as z:
                 shards.append({key: z[key] for key in z.files})
-        except (OSError, ValueError) as exc:
-            raise ValueError(f"{path} is not a readable shard: {exc}") from exc
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+            raise ValueError(f"{path} is not a readable shard ({type(exc).__name__}: {exc}); "
+                             f"delete it and rerun the collection (it resumes) to collect "
+                             f"episode {index} again") from exc
     return _concatenate(shards, features)
 
 
