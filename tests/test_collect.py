@@ -6,6 +6,7 @@ import csv
 import gzip
 import json
 import shutil
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -95,6 +96,43 @@ def test_a_damaged_shard_is_named_with_the_way_to_collect_it_again(collected,
             collection.load_collection(copy)
     shard.unlink()  # what the message says: the rerun collects that episode again
     assert collection.done_episodes(copy) == {0}
+
+
+def test_ceiling_report_counts_what_the_collection_says(collected, tmp_path) -> None:
+    """scripts/ceiling.py: the ceiling is "some recorded trial of the episode held" (counted
+    here straight from the rows), no policy exceeds it, every failure under it is sorted into
+    exactly one kind, and the comparison with evaluation records finds a flipped record."""
+    import argparse
+    import importlib.util
+
+    script = Path(__file__).resolve().parent.parent / "scripts" / "ceiling.py"
+    spec = importlib.util.spec_from_file_location("ceiling", script)
+    ceiling = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ceiling)
+    out, data = collected
+    held_in = {int(data["table_episode"][t]) for t, ok in zip(data["table"], data["success"],
+                                                               strict=True) if ok}
+    args = argparse.Namespace(data=str(out), records=None, model=None,
+                              csv=str(tmp_path / "episodes.csv"))
+    result = ceiling.analyse(args)
+    assert result["ceiling"]["k"] == len(held_in)
+    assert result["first_view_oracle"]["k"] <= result["ceiling"]["k"]
+    for entry in result["policies"].values():
+        assert entry["k"] <= result["ceiling"]["k"]
+        assert sum(entry["misses_below_ceiling"].values()) == result["ceiling"]["k"] - entry["k"]
+    with open(tmp_path / "episodes.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["seed"]) for r in rows] == list(data["episode_seed"])
+    for name in ceiling.POLICIES:  # records equal to the replay, but the first one flipped
+        folder = tmp_path / f"run_{name}"
+        folder.mkdir()
+        with gzip.open(folder / "episodes.jsonl.gz", "wt") as f:
+            for k, r in enumerate(rows):
+                won = bool(int(r[name])) != (k == 0)
+                f.write(json.dumps({"seed": int(r["seed"]), "success": won}) + "\n")
+    args.records, args.csv = str(tmp_path / "run"), None
+    for entry in ceiling.analyse(args)["policies"].values():
+        assert entry["records"]["episodes_agreeing"] == len(rows) - 1
 
 
 def test_two_worker_processes_collect_the_same_arrays(collected, tmp_path) -> None:
