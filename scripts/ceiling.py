@@ -54,21 +54,20 @@ def _path(env, position: int) -> list[int]:
 def _walk(policy, env, position: int) -> tuple[list[int], tuple[int, int] | None]:
     """The tables ``policy`` looked at in episode ``position`` and the (table, slot) it
     grasped (None: it moved on past the last)."""
-    obs, _ = env.reset(options={"episode": position})
+    obs, info = env.reset(options={"episode": position})
     visited = []
     while True:
-        table = int(env._table)
+        table = int(info["table"])
         visited.append(table)
         action, _ = policy.predict(obs, action_masks=env.action_masks(), deterministic=True)
-        obs, _, terminated, truncated, _ = env.step(int(action))
+        obs, _, terminated, truncated, info = env.step(int(action))
         if terminated:
             return visited, (table, int(action))
         if truncated:
             return visited, None
 
 
-def miss_kind(env, visited: list[int], chosen: tuple[int, int] | None,
-              good: set[int]) -> str:
+def miss_kind(visited: list[int], chosen: tuple[int, int] | None, good: set[int]) -> str:
     """What went wrong in an episode that failed although a table of its path had a holder."""
     if chosen is None:
         return NO_GRASP
@@ -127,7 +126,7 @@ def analyse(args: argparse.Namespace) -> dict:
             rows[i][name] = int(held)
             rows[i][f"{name}_miss"] = ""
             if not held and ceiling[i]:
-                kind = miss_kind(env, visited, chosen, good[i])
+                kind = miss_kind(visited, chosen, good[i])
                 misses[kind] += 1
                 rows[i][f"{name}_miss"] = kind
         entry = {**rate(int(sum(won))), "share_of_ceiling": sum(won) / max(1, ceiling.sum()),
