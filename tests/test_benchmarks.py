@@ -32,6 +32,24 @@ def test_perception_benchmark_reports_stages_and_a_floor(capsys) -> None:
     assert {"normals", "segmentation", "fitting"} <= set(result["stages"])
     assert 0.0 < result["floor_ms_per_frame"] < result["cpu_ms_per_frame"]
     assert result["floor_ratio"] == result["cpu_ms_per_frame"] / result["floor_ms_per_frame"]
+    assert result["env_frame_cpu_hz"] == 1000.0 / result["env_frame_cpu_ms"] > 0.0
+
+
+def test_perception_benchmark_times_the_envs_own_call(capsys, monkeypatch) -> None:
+    """``env_frame_*`` times ``detect`` as the env calls it for every frame (no centroid
+    stage), once beside each whole-pipeline call."""
+    from shapegrasp_env.perception import PerceptionPipeline
+
+    calls = []
+    detect = PerceptionPipeline.detect
+
+    def spy(self, *args, **kwargs):
+        calls.append(kwargs.get("centroid", True))
+        return detect(self, *args, **kwargs)
+
+    monkeypatch.setattr(PerceptionPipeline, "detect", spy)
+    _run(capsys, "perception", "--frames", "3", "--warmup", "1")
+    assert calls == [True] + [False, True] * 3  # the warm-up, then env call + whole call
 
 
 def test_bigmesh_benchmark_reports_setup_time_and_memory(capsys) -> None:

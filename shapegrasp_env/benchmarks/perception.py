@@ -10,6 +10,11 @@ box and a flat disk (``perception.synthetic.several_objects_scene``), then times
 OPENBLAS_NUM_THREADS=1`` for the single-core figure (the script sets them if unset, before
 numpy is imported by the pipeline, but the dispatcher may already have imported numpy).
 
+``env_frame_hz`` / ``env_frame_cpu_ms`` time, alternately with each whole-pipeline call, the
+call the env makes for every frame it observes: ``detect(..., centroid=False)`` (the env takes
+its centroid candidate from the viewpoint's last frame alone), so that the rate at which the
+env keeps up with its 10 Hz sensor is measured, not inferred.
+
 The floor, measured in the same run after each frame: one bare numpy pass that reads every
 pixel the way the pipeline's first stage must (back-projection of the depth image to camera
 points, into preallocated arrays): ``floor_ms_per_frame`` (thread CPU time) and
@@ -70,9 +75,15 @@ def run(args: argparse.Namespace) -> dict:
         det = pipe.detect(sequence[k % len(sequence)], intr, T, previous=det)
     floor = _BackProjection(intr)
     floor.run(depth)
-    totals, cpu, floors, stages = [], [], [], {}
+    totals, cpu, floors, stages, env_totals, env_cpu = [], [], [], {}, [], []
     for k in range(args.frames):
         frame = sequence[(args.warmup + k) % len(sequence)]
+        # the env's per-frame call first: no centroid stage (its centroid comes from the
+        # viewpoint's last frame), the same previous detection
+        t0, c0 = time.perf_counter(), time.process_time()
+        pipe.detect(frame, intr, T, previous=det, centroid=False)
+        env_totals.append((time.perf_counter() - t0) * 1e3)
+        env_cpu.append((time.process_time() - c0) * 1e3)
         t0, c0 = time.perf_counter(), time.process_time()
         det = pipe.detect(frame, intr, T, previous=det)
         totals.append((time.perf_counter() - t0) * 1e3)
@@ -93,6 +104,11 @@ def run(args: argparse.Namespace) -> dict:
         "stages": {k: statistics.median(v) for k, v in stages.items() if k != "total"},
         "floor_ms_per_frame": floor_ms,
         "floor_ratio": cpu_ms / floor_ms,
+        # the same frames as the env processes them while it observes (detect without the
+        # centroid stage), timed alternately with the whole pipeline above
+        "env_frame_hz": 1000.0 / statistics.median(env_totals),
+        "env_frame_cpu_ms": statistics.median(env_cpu),
+        "env_frame_cpu_hz": 1000.0 / statistics.median(env_cpu),
         "width": args.width,
         "height": args.height,
         "frames": args.frames,
