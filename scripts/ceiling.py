@@ -4,7 +4,7 @@
 viewpoint) of an evaluation's seeds.
 
 The ceiling of an episode is whether some recorded slot of some table on its "next viewpoint"
-path held; the first-view oracle, whether one of its first table did. Each policy (learned, the
+path held; the first-view oracle, whether a slot of its first table did. Each policy (learned, the
 shipped selector or ``--model``; descriptor; centroid) is replayed on the recorded tables, and
 every episode it fails although the ceiling holds is sorted by what went wrong: the wrong slot
 of a table that had a holder, a good table passed and a bad one grasped at, a bad table
