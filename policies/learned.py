@@ -165,8 +165,11 @@ class LearnedPolicy(Policy):
             raise ImportError(
                 "the learned policy needs sb3-contrib: pip install 'shapegrasp[learn]'"
             ) from exc
-        algorithm = DQN if _saved_algorithm(path) == "dqn" else MaskablePPO
-        model = algorithm.load(str(path), device=device)
+        dqn = _saved_algorithm(path) == "dqn"
+        # a DQN zip saved before its replay buffer was saved small (training._save) would
+        # otherwise build a buffer of its training size over the depth-image space on load
+        model = (DQN.load(str(path), device=device, buffer_size=1) if dqn
+                 else MaskablePPO.load(str(path), device=device))
         check_spaces(model, env.observation_space, env.action_space, path)
         return cls(SlotLayout.from_env(env), model)
 

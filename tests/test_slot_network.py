@@ -189,6 +189,54 @@ def test_dqn_replay_training_learns_to_pick_the_slot_that_held(trained_dqn) -> N
     assert result["grasps"] == sum(s["grasps"] for s in result["per_strategy"].values())
 
 
+def test_a_dqn_loads_without_its_training_replay_buffer(trained_dqn, tmp_path) -> None:
+    """``DQN.load`` builds an empty replay buffer of the saved size over the saved observation
+    space (the 240x320 depth image: ~300 kB a transition; the preset's 100,000 are ~29 GiB,
+    refused on a 24 GB machine). Saved models carry a one-transition buffer, and
+    ``make_policy`` loads a zip saved the old way (training size kept) with one too."""
+    import gymnasium as gym
+    from stable_baselines3 import DQN
+
+    from policies import make_policy
+
+    out, _ = trained_dqn
+    model = DQN.load(str(out / "model.zip"), device="cpu")
+    assert model.replay_buffer.buffer_size == 1
+    old_style = tmp_path / "old_style.zip"
+    model.buffer_size = 10**6  # ~600 GiB of depth images, had it been allocated
+    model.save(str(old_style))
+    env = gym.make("shapegrasp_env:ShapeGrasp-Table-v0", fast=True)
+    policy = make_policy("learned", env.unwrapped, model=str(old_style))
+    assert policy.model.replay_buffer.buffer_size == 1
+    env.close()
+
+
+def test_a_dqn_run_resumes_with_its_configured_replay_buffer(trained_dqn, tmp_path,
+                                                              monkeypatch) -> None:
+    """``--resume`` of a DQN run loads the one-transition zip with the config's buffer size
+    again (4096 here), and trains on to the new total."""
+    import shutil
+
+    from stable_baselines3 import DQN
+
+    out, _ = trained_dqn
+    run = tmp_path / "run"
+    shutil.copytree(out, run)
+    sizes = []
+    learn = DQN.learn
+
+    def spy(self, *args, **kwargs):
+        sizes.append(self.replay_buffer.buffer_size * self.replay_buffer.n_envs)
+        return learn(self, *args, **kwargs)
+
+    monkeypatch.setattr(DQN, "learn", spy)
+    config = out.parent / "config.yaml"
+    assert train_main(["--config", str(config), "--out", str(run), "--resume",
+                       "--timesteps", "4096"]) == 0
+    assert sizes == [4096]
+    assert json.loads((run / "training.json").read_text())["timesteps"] >= 4096
+
+
 def test_plain_sb3_dqn_loads_and_never_picks_an_empty_slot(trained_dqn, tmp_path) -> None:
     """``DQN.load(path).predict(obs, deterministic=True)`` on gym.make's own observation, and
     evaluate's ``--policy learned --model`` loads the DQN zip by itself."""

@@ -546,7 +546,7 @@ def _dqn_model(config: TrainConfig, venv: Any, out: Path, resume: bool) -> Any:
     if resume:
         return DQN.load(str(out / "model.zip"), env=venv, device="cpu",
                         custom_objects={"observation_space": venv.observation_space},
-                        tensorboard_log=str(out / "tb"))
+                        tensorboard_log=str(out / "tb"), buffer_size=config.dqn.buffer_size)
     dqn = config.dqn
     return DQN(SlotSharedDQNPolicy, venv, learning_rate=dqn.learning_rate,
                buffer_size=dqn.buffer_size, learning_starts=dqn.learning_starts,
@@ -574,10 +574,27 @@ def _env_space(model: Any, venv: Any) -> Iterator[Any]:
 def _save(model: Any, venv: Any, path: Path) -> Path:
     """Save ``model`` with the env's own observation space, so plain
     ``MaskablePPO.load(path).predict(obs)`` works on the env's observation."""
-    with _env_space(model, venv):
+    with _env_space(model, venv), _small_replay_buffer(model):
         model.save(str(path))
     deflate_zip(path)
     return path
+
+
+@contextmanager
+def _small_replay_buffer(model: Any) -> Iterator[None]:
+    """A DQN saved with a one-transition replay buffer: ``DQN.load`` builds an empty buffer of
+    the saved size over the saved (depth-image) observation space, which at the preset's
+    100,000 is ~29 GiB (refused on a 24 GB machine); prediction needs none, and ``--resume``
+    sets the configured size again (``_dqn_model``). The buffer's contents are never saved."""
+    if not hasattr(model, "replay_buffer"):
+        yield
+        return
+    size = model.buffer_size
+    model.buffer_size = 1
+    try:
+        yield
+    finally:
+        model.buffer_size = size
 
 
 def deflate_zip(path: Path) -> None:
