@@ -133,6 +133,17 @@ def test_ceiling_report_counts_what_the_collection_says(collected, tmp_path) -> 
     args.records, args.csv = str(tmp_path / "run"), None
     for entry in ceiling.analyse(args)["policies"].values():
         assert entry["records"]["episodes_agreeing"] == len(rows) - 1
+    # the figure of ceiling.py's results; a file that is not one is a usage error
+    spec = importlib.util.spec_from_file_location("ceiling_figure",
+                                                  script.with_name("ceiling_figure.py"))
+    figure = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(figure)
+    (tmp_path / "set.json").write_text(json.dumps(result))
+    (tmp_path / "other.json").write_text(json.dumps({"ceiling": result["ceiling"]}))
+    png = tmp_path / "ceiling.png"
+    assert figure.main([str(png), f"set={tmp_path / 'set.json'}"]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert figure.main([str(png), f"set={tmp_path / 'other.json'}"]) == 2
 
 
 def test_two_worker_processes_collect_the_same_arrays(collected, tmp_path) -> None:
