@@ -6,11 +6,11 @@ import csv
 import gzip
 import json
 import shutil
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
+from script_module import load_script
 
 from shapegrasp_env.evaluation import collection
 from shapegrasp_env.evaluation.collect_cli import CollectSpec, collect_main, run_collection
@@ -103,12 +103,8 @@ def test_ceiling_report_counts_what_the_collection_says(collected, tmp_path) -> 
     here straight from the rows), no policy exceeds it, every failure under it is sorted into
     exactly one kind, and the comparison with evaluation records finds a flipped record."""
     import argparse
-    import importlib.util
 
-    script = Path(__file__).resolve().parent.parent / "scripts" / "ceiling.py"
-    spec = importlib.util.spec_from_file_location("ceiling", script)
-    ceiling = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(ceiling)
+    ceiling = load_script("ceiling")
     out, data = collected
     held_in = {int(data["table_episode"][t]) for t, ok in zip(data["table"], data["success"],
                                                                strict=True) if ok}
@@ -134,10 +130,7 @@ def test_ceiling_report_counts_what_the_collection_says(collected, tmp_path) -> 
     for entry in ceiling.analyse(args)["policies"].values():
         assert entry["records"]["episodes_agreeing"] == len(rows) - 1
     # the figure of ceiling.py's results; a file that is not one is a usage error
-    spec = importlib.util.spec_from_file_location("ceiling_figure",
-                                                  script.with_name("ceiling_figure.py"))
-    figure = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(figure)
+    figure = load_script("ceiling_figure")
     (tmp_path / "set.json").write_text(json.dumps(result))
     (tmp_path / "other.json").write_text(json.dumps({"ceiling": result["ceiling"]}))
     png = tmp_path / "ceiling.png"
