@@ -51,22 +51,6 @@ def _path(env, position: int) -> list[int]:
     return tables
 
 
-def _walk(policy, env, position: int) -> tuple[list[int], tuple[int, int] | None]:
-    """The tables ``policy`` looked at in episode ``position`` and the (table, slot) it
-    grasped (None: it moved on past the last)."""
-    obs, info = env.reset(options={"episode": position})
-    visited = []
-    while True:
-        table = int(info["table"])
-        visited.append(table)
-        action, _ = policy.predict(obs, action_masks=env.action_masks(), deterministic=True)
-        obs, _, terminated, truncated, info = env.step(int(action))
-        if terminated:
-            return visited, (table, int(action))
-        if truncated:
-            return visited, None
-
-
 def miss_kind(visited: list[int], chosen: tuple[int, int] | None, good: set[int]) -> str:
     """What went wrong in an episode that failed although a table of its path had a holder."""
     if chosen is None:
@@ -91,6 +75,7 @@ def analyse(args: argparse.Namespace) -> dict:
     from policies import make_policy
     from shapegrasp_env.envs.replay import ReplayEnv
     from shapegrasp_env.evaluation.collection import END_OF_EPISODE, load_collection
+    from shapegrasp_env.evaluation.replay_eval import play_episode
     from shapegrasp_env.evaluation.stats import wilson
 
     data = load_collection(args.data)
@@ -120,8 +105,9 @@ def analyse(args: argparse.Namespace) -> dict:
                                            if name == "learned" and args.model else {}))
         won, misses = [], Counter()
         for i, position in enumerate(positions):
-            visited, chosen = _walk(policy, env, position)
-            held = chosen is not None and env.outcomes[chosen] == 1
+            visited, action, outcome = play_episode(policy, env, position)
+            chosen = None if action is None else (visited[-1], action)
+            held = outcome is not None and outcome["success"]
             won.append(bool(held))
             rows[i][name] = int(held)
             rows[i][f"{name}_miss"] = ""

@@ -30,23 +30,15 @@ def replay_success(policy: Any, env: ReplayEnv, per_episode: bool = False) -> di
     wins: Counter[str] = Counter()
     moves = 0
     for episode in env.episodes:
-        obs, _ = env.reset(options={"episode": int(episode)})
-        while True:
-            action, _ = policy.predict(obs, action_masks=env.action_masks(), deterministic=True)
-            obs, reward, terminated, truncated, info = env.step(int(action))
-            if terminated:
-                outcome = info["outcome"]
-                if not outcome["invalid_action"]:
-                    grasps += 1
-                    strategies[outcome["strategy"]] += 1
-                    wins[outcome["strategy"]] += int(outcome["success"])
-                successes += int(reward > 0)
-                won.append(int(reward > 0))
-                break
-            if truncated:
-                won.append(0)
-                break
-            moves += 1
+        tables, _, outcome = play_episode(policy, env, int(episode))
+        moves += len(tables) - 1
+        held = outcome is not None and outcome["success"]
+        if outcome is not None and not outcome["invalid_action"]:
+            grasps += 1
+            strategies[outcome["strategy"]] += 1
+            wins[outcome["strategy"]] += int(held)
+        successes += int(held)
+        won.append(int(held))
     n = len(env.episodes)
     result = {"episodes": n, "successes": successes, "success_rate": successes / n,
               "grasps": grasps, "next_viewpoint_steps": moves,
@@ -55,6 +47,24 @@ def replay_success(policy: Any, env: ReplayEnv, per_episode: bool = False) -> di
     if per_episode:
         result["per_episode"] = won
     return result
+
+
+def play_episode(policy: Any, env: ReplayEnv, position: int
+                 ) -> tuple[list[int], int | None, dict[str, Any] | None]:
+    """Episode ``position`` of ``env`` played with the policy's deterministic choice: the
+    tables it looked at (global indices, in order), the action that ended it at the last of
+    them and that slot's recorded outcome (``info["outcome"]``); None, None when it moved on
+    past the last table."""
+    obs, info = env.reset(options={"episode": position})
+    tables = []
+    while True:
+        tables.append(int(info["table"]))
+        action, _ = policy.predict(obs, action_masks=env.action_masks(), deterministic=True)
+        obs, _, terminated, truncated, info = env.step(int(action))
+        if terminated:
+            return tables, int(action), info["outcome"]
+        if truncated:
+            return tables, None, None
 
 
 def oracle_success(env: ReplayEnv) -> float:
