@@ -43,14 +43,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--csv", help="write one row per episode to this .csv or .csv.gz")
 
 
-def _path(env, position: int) -> list[int]:
-    table, tables = int(env.episode_starts[position]), []
-    while table >= 0:
-        tables.append(table)
-        table = int(env.next_tables[table])
-    return tables
-
-
 def miss_kind(visited: list[int], chosen: tuple[int, int] | None, good: set[int]) -> str:
     """What went wrong in an episode that failed although a table of its path had a holder."""
     if chosen is None:
@@ -82,7 +74,7 @@ def analyse(args: argparse.Namespace) -> dict:
     env = ReplayEnv(data)
     positions = [int(p) for p in env.episodes]
     seeds = [int(data["episode_seed"][p]) for p in positions]
-    paths = [_path(env, p) for p in positions]
+    paths = [env.episode_tables(p) for p in positions]
     if any(data["table_next"][t[-1]] != END_OF_EPISODE for t in paths):  # probe.py's first
         raise ValueError(f"{args.data} holds first tables only: collect every viewpoint "
                          "(collect.py, not probe.py without --all-viewpoints)")

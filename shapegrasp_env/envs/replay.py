@@ -166,14 +166,17 @@ class ReplayEnv(gym.Env):
         """The object of each replayed episode (in ``self.episodes`` order)."""
         return [str(o) for o in self._episode_object[self.episodes]]
 
+    def episode_tables(self, position: int) -> list[int]:
+        """The tables of episode ``position``'s "next viewpoint" path, first to last."""
+        table, tables = int(self._episode_start[position]), []
+        while table >= 0:
+            tables.append(table)
+            table = int(self._next[table])
+        return tables
+
     def could_succeed(self, position: int) -> bool:
         """Whether some recorded slot held at some table of episode ``position``'s path."""
-        table = int(self._episode_start[position])
-        while table >= 0:
-            if np.any(self._outcome[table] == 1):
-                return True
-            table = int(self._next[table])
-        return False
+        return any(np.any(self._outcome[t] == 1) for t in self.episode_tables(position))
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
