@@ -11,7 +11,9 @@ of a table that had a holder, a good table passed and a bad one grasped at, a ba
 grasped at before a good one, or no grasp at all. ``--records PREFIX`` compares the replay with
 the simulated evaluation of the same seeds, ``PREFIX_POLICY/episodes.jsonl.gz`` (evaluate.py's
 records): collected on the same code, the two agree episode by episode (the probe restores the
-RNG after every trial). ``--csv`` writes one row per episode. Exit status 0; 2 with a one-line
+RNG after every trial). Learned and centroid are also paired with the descriptor on the same
+episodes (points, discordant pairs, exact McNemar p; ``--model`` compares any selector).
+``--csv`` writes one row per episode. Exit status 0; 2 with a one-line
 message on bad input.
 """
 
@@ -68,7 +70,7 @@ def analyse(args: argparse.Namespace) -> dict:
     from shapegrasp_env.envs.replay import ReplayEnv
     from shapegrasp_env.evaluation.collection import END_OF_EPISODE, load_collection
     from shapegrasp_env.evaluation.replay_eval import play_episode
-    from shapegrasp_env.evaluation.stats import wilson
+    from shapegrasp_env.evaluation.stats import mcnemar_exact, wilson
 
     data = load_collection(args.data)
     env = ReplayEnv(data)
@@ -92,6 +94,7 @@ def analyse(args: argparse.Namespace) -> dict:
     rows = [{"seed": s, "object": str(data["episode_object"][p]), "ceiling": int(c),
              "first_view_oracle": int(f)}
             for s, p, c, f in zip(seeds, positions, ceiling, first, strict=True)]
+    per_episode: dict[str, list[bool]] = {}
     for name in POLICIES:
         policy = make_policy(name, env, **({"model": args.model}
                                            if name == "learned" and args.model else {}))
@@ -118,6 +121,16 @@ def analyse(args: argparse.Namespace) -> dict:
             entry["records"] = {"successes": int(sum(recorded[s] for s in seeds)),
                                 "episodes_agreeing": int(sum(agree))}
         result["policies"][name] = entry
+        per_episode[name] = won
+    descriptor = per_episode["descriptor"]
+    for name in ("learned", "centroid"):  # paired with the descriptor on the same episodes
+        only = sum(w and not d for w, d in zip(per_episode[name], descriptor, strict=True))
+        only_descriptor = sum(d and not w for w, d in zip(per_episode[name], descriptor,
+                                                          strict=True))
+        result["policies"][name]["vs_descriptor"] = {
+            "points": 100 * (sum(per_episode[name]) - sum(descriptor)) / n,
+            "only_this": only, "only_descriptor": only_descriptor,
+            "mcnemar_p": mcnemar_exact(only, only_descriptor)}
     if args.csv:
         _write_csv(Path(args.csv), rows)
     return result
@@ -145,6 +158,10 @@ def print_report(result: dict) -> None:
             line += (f"; records {r['successes']}, {r['episodes_agreeing']}/{p['n']} episodes "
                      "agree")
         print(line)
+        if "vs_descriptor" in p:
+            v = p["vs_descriptor"]
+            print(f"      vs descriptor {v['points']:+.1f} points, only this / only descriptor "
+                  f"{v['only_this']} / {v['only_descriptor']}, McNemar p = {v['mcnemar_p']:.2g}")
         for kind, count in p["misses_below_ceiling"].items():
             if count:
                 print(f"      {count:3d}  {kind}")

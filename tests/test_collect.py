@@ -15,6 +15,7 @@ from script_module import load_script
 from shapegrasp_env.evaluation import collection
 from shapegrasp_env.evaluation.collect_cli import CollectSpec, collect_main, run_collection
 from shapegrasp_env.evaluation.probe_summary import export_trials, summarize
+from shapegrasp_env.evaluation.stats import mcnemar_exact
 
 ENV_ID = "shapegrasp_env:ShapeGrasp-Table-v0"
 # the fast observation, a 1 s hold and two viewpoints: the same physics, quicker
@@ -116,6 +117,12 @@ def test_ceiling_report_counts_what_the_collection_says(collected, tmp_path) -> 
     for entry in result["policies"].values():
         assert entry["k"] <= result["ceiling"]["k"]
         assert sum(entry["misses_below_ceiling"].values()) == result["ceiling"]["k"] - entry["k"]
+    k_descriptor = result["policies"]["descriptor"]["k"]
+    for name in ("learned", "centroid"):  # paired with the descriptor on the same episodes
+        entry = result["policies"][name]
+        pair = entry["vs_descriptor"]
+        assert pair["only_this"] - pair["only_descriptor"] == entry["k"] - k_descriptor
+        assert pair["mcnemar_p"] == mcnemar_exact(pair["only_this"], pair["only_descriptor"])
     with open(tmp_path / "episodes.csv") as f:
         rows = list(csv.DictReader(f))
     assert [int(r["seed"]) for r in rows] == list(data["episode_seed"])
