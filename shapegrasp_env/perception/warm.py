@@ -132,9 +132,9 @@ class WarmStart:
 
     def record(self, segments: list[Segment], todo: np.ndarray,
                fits: dict[str, BatchFit | None], hypotheses: list[Hypothesis]) -> WarmState:
-        """The state the next frame starts from: all ``segments``, the reused ones with
-        their previous fits, the fitted ones (``todo``) with ``fits`` (over ``todo``) and
-        ``hypotheses``."""
+        """The state the next frame starts from: all ``segments`` (those ``reuse`` was given),
+        the reused ones with their previous fits, the fitted ones (``todo``) with ``fits``
+        (over ``todo``) and ``hypotheses``."""
         n_sets = max((s.threshold_set for s in segments), default=-1) + 1
         labels = [np.full(self.n_pixels, -1, dtype=np.intp) for _ in range(n_sets)]
         for i, s in enumerate(segments):
@@ -150,9 +150,8 @@ class WarmStart:
                 if fit is not None and fit.ok[k]:
                     params = {n: v[k] for n, v in fit.params.items() if n != "height"}
                     seg_fits[i][family] = (params, float(fit.inlier_ratio[k]))
-        index = {s.segment_id: i for i, s in enumerate(segments)}
-        for h in hypotheses:
-            seg_hyps[index[h.segment.segment_id]].append(h)
+        for h in hypotheses:  # match() indexed these same segments
+            seg_hyps[self._index_of_id[h.segment.segment_id]].append(h)
         self.state = WarmState(n_pixels=self.n_pixels, labels=labels,
                                sizes=np.array([len(s.pixels) for s in segments]),
                                fits=seg_fits, hypotheses=seg_hyps, fitted=len(todo),
