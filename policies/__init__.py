@@ -2,7 +2,8 @@
 
 ``make_policy(name, env, model=None)`` builds any of them for an env:
 
-- ``descriptor``: the paper's scripted policy (best descriptor pre-grasp above a threshold);
+- ``descriptor``: the paper's scripted policy (best descriptor pre-grasp above a threshold; on
+  a table, of the pre-grasps approached from above, ``scripted.DEFAULT_MAX_TILT_DEG``);
 - ``sphere``, ``cylinder``, ``box``, ``disk``: one strategy alone; ``centroid``: the baseline;
 - ``random``: a uniformly random filled slot (the chance baseline);
 - ``learned``: a MaskablePPO or DQN model loaded from ``model`` (a ``.zip`` path, the CLI's
@@ -19,6 +20,7 @@ import numpy as np
 
 from policies.base import DESCRIPTOR_STRATEGIES, Policy, SlotLayout
 from policies.scripted import (
+    DEFAULT_MAX_TILT_DEG,
     DEFAULT_THRESHOLD,
     RandomValidPolicy,
     ThresholdPolicy,
@@ -69,13 +71,22 @@ def make_policy(
         raise ValueError(f"policy {name!r} takes no model file (got {str(model_path)!r})")
     layout = SlotLayout.from_env(env)
     if name == "descriptor":
-        return descriptor_policy(layout, threshold)
+        return descriptor_policy(layout, threshold,
+                                 DEFAULT_MAX_TILT_DEG if _has_table(env) else None)
     if name == "random":
         return RandomValidPolicy(layout, rng)
     return strategy_policy(layout, name, threshold)
 
 
+def _has_table(env: gym.Env) -> bool:
+    """Whether the env's objects stand on a table (every scene but the tripod; an env-like
+    object without a scene config counts as the table scenario, as the replay env's default)."""
+    config = getattr(getattr(env, "unwrapped", env), "config", None)
+    return getattr(config, "scene", "table") != "tripod"
+
+
 __all__ = [
+    "DEFAULT_MAX_TILT_DEG",
     "DEFAULT_THRESHOLD",
     "DESCRIPTOR_STRATEGIES",
     "POLICY_NAMES",

@@ -22,9 +22,24 @@ from policies.base import DESCRIPTOR_STRATEGIES, Policy, SlotLayout
 # fits that score ~0. Not from the paper, which omits the value.
 DEFAULT_THRESHOLD = 0.05
 
+# On a table the descriptor takes only pre-grasps approached from above: within this angle of
+# straight down (world -z). Oblique and side approaches meet the table with the lower fingers
+# before they surround the object, the guarded approach stops short and the hand closes on
+# little or nothing (docs/robot.md, "Where the approach stops": 80 % of sphere pre-grasps from
+# above held, 29 % oblique ones). Chosen like the threshold, by replaying the descriptor on the
+# generated collections (runs/collect_v3, collect_val2, collect_v2; docs/evaluation.md, "The
+# approach rule"): 15 / 18 / 20 deg gave 69.2 / 71.0 / 70.0 %, 68 / 71 / 71 % and
+# 63.5 / 62.8 / 62.7 % against 67.0, 66 and 59.0 % without the rule. Not from the paper;
+# ``max_tilt_deg=None`` is the paper's policy, and scenes without a table (tripod) use that.
+DEFAULT_MAX_TILT_DEG = 18.0
+
 
 class ThresholdPolicy(Policy):
-    """Best-scoring valid slot among ``strategies`` if it passes ``threshold``, else next view."""
+    """Best-scoring valid slot among ``strategies`` if it passes ``threshold``, else next view.
+
+    ``max_tilt_deg``: only slots whose approach is within that angle of straight down count
+    (None: every approach).
+    """
 
     def __init__(
         self,
@@ -32,11 +47,19 @@ class ThresholdPolicy(Policy):
         strategies: tuple[str, ...],
         threshold: float = DEFAULT_THRESHOLD,
         name: str | None = None,
+        max_tilt_deg: float | None = None,
     ) -> None:
         super().__init__(layout)
         if not 0.0 <= threshold <= 1.0:
             raise ValueError(f"threshold must be in [0, 1], got {threshold}")
+        if max_tilt_deg is not None and not 0.0 <= max_tilt_deg <= 180.0:
+            raise ValueError(f"max_tilt_deg must be in [0, 180] or None, got {max_tilt_deg}")
         self.threshold = float(threshold)
+        self.max_tilt_deg = None if max_tilt_deg is None else float(max_tilt_deg)
+        # approach_z (world z of the unit approach) at most -cos(tilt): from above enough
+        self._max_approach_z = (None if max_tilt_deg is None
+                                else -float(np.cos(np.radians(max_tilt_deg))))
+        self._approach_z = layout.column("approach_z")
         self.strategies = tuple(strategies)
         self.slots = np.concatenate([layout.strategy_slots(s) for s in self.strategies])
         self.name = name or "+".join(self.strategies)
@@ -44,6 +67,8 @@ class ThresholdPolicy(Policy):
 
     def _act(self, candidates: np.ndarray, mask: np.ndarray, deterministic: bool) -> int:
         slots = self.slots[mask[self.slots]]
+        if self._max_approach_z is not None:
+            slots = slots[candidates[slots, self._approach_z] <= self._max_approach_z]
         if slots.size == 0:
             return self.layout.next_viewpoint
         scores = candidates[slots, self._score]
@@ -53,9 +78,12 @@ class ThresholdPolicy(Policy):
         return int(slots[best])
 
 
-def descriptor_policy(layout: SlotLayout, threshold: float = DEFAULT_THRESHOLD) -> ThresholdPolicy:
-    """The paper's policy: the most promising pre-grasp of the four descriptors."""
-    return ThresholdPolicy(layout, DESCRIPTOR_STRATEGIES, threshold, name="descriptor")
+def descriptor_policy(layout: SlotLayout, threshold: float = DEFAULT_THRESHOLD,
+                      max_tilt_deg: float | None = DEFAULT_MAX_TILT_DEG) -> ThresholdPolicy:
+    """The paper's policy: the most promising pre-grasp of the four descriptors (on a table,
+    of those approached from above; ``max_tilt_deg=None``: any approach, as in the paper)."""
+    return ThresholdPolicy(layout, DESCRIPTOR_STRATEGIES, threshold, name="descriptor",
+                           max_tilt_deg=max_tilt_deg)
 
 
 def strategy_policy(

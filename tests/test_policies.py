@@ -10,6 +10,7 @@ import policies
 from policies import POLICY_NAMES, make_policy
 from policies.base import SlotLayout
 from policies.scripted import (
+    DEFAULT_MAX_TILT_DEG,
     DEFAULT_THRESHOLD,
     RandomValidPolicy,
     descriptor_policy,
@@ -22,6 +23,7 @@ OBJECTS = ("tennis_ball", "soda_can", "tea_box", "plate", "mug")
 SCRIPTED = [n for n in POLICY_NAMES if n != "learned"]
 LAYOUT = SlotLayout(slots_per_strategy=3, features=CANDIDATE_FEATURES)
 SCORE = CANDIDATE_FEATURES.index("score")
+APPROACH_Z = CANDIDATE_FEATURES.index("approach_z")
 
 
 @pytest.fixture(scope="module")
@@ -41,13 +43,16 @@ def observations(env):
     return out
 
 
-def table(scores: dict[int, float]) -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """A synthetic observation with the given slot -> score filled."""
+def table(scores: dict[int, float], approach_z: dict[int, float] | None = None
+          ) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """A synthetic observation with the given slot -> score filled, every pre-grasp approached
+    straight down unless ``approach_z`` gives its approach's world z."""
     cand = np.zeros((LAYOUT.n_slots, len(CANDIDATE_FEATURES)), np.float32)
     mask = np.zeros(LAYOUT.n_slots + 1, np.int8)
     mask[-1] = 1
     for slot, score in scores.items():
         cand[slot, 0], cand[slot, SCORE] = 1.0, score
+        cand[slot, APPROACH_Z] = (approach_z or {}).get(slot, -1.0)
         mask[slot] = 1
     return {"candidates": cand, "action_mask": mask}, mask.astype(bool)
 
@@ -87,6 +92,32 @@ def test_descriptor_takes_the_best_descriptor_score_above_the_threshold() -> Non
     assert int(policy.predict(obs)[0]) == LAYOUT.next_viewpoint  # nothing passes 0.5
     obs, _ = table({})
     assert int(policy.predict(obs)[0]) == LAYOUT.next_viewpoint
+
+
+def test_descriptor_on_a_table_takes_only_approaches_from_above() -> None:
+    tilt = np.radians(DEFAULT_MAX_TILT_DEG)
+    steep, oblique = -np.cos(tilt - 0.01), -np.cos(tilt + 0.01)  # just inside / outside
+    obs, _ = table({0: 0.9, 3: 0.6, 6: 0.4}, approach_z={0: oblique, 3: steep, 6: -1.0})
+    assert int(descriptor_policy(LAYOUT).predict(obs)[0]) == 3
+    assert int(descriptor_policy(LAYOUT, max_tilt_deg=None).predict(obs)[0]) == 0  # the paper's
+    obs, _ = table({0: 0.9, 4: 0.8, 12: 1.0}, approach_z={0: oblique, 4: 0.0, 12: 0.0})
+    assert int(descriptor_policy(LAYOUT).predict(obs)[0]) == LAYOUT.next_viewpoint
+    # single strategies and the centroid baseline keep every approach
+    assert int(strategy_policy(LAYOUT, "sphere").predict(obs)[0]) == 0
+    assert int(strategy_policy(LAYOUT, "centroid").predict(obs)[0]) == 12
+    with pytest.raises(ValueError, match="max_tilt_deg"):
+        descriptor_policy(LAYOUT, max_tilt_deg=-5.0)
+
+
+def test_descriptor_keeps_every_approach_where_there_is_no_table() -> None:
+    table_env = gym.make("ShapeGrasp-Table-v0", **QUICK, objects=OBJECTS[:1])
+    tripod_env = gym.make("ShapeGrasp-Tripod-v0", **QUICK, objects=OBJECTS[:1])
+    try:
+        assert make_policy("descriptor", table_env).max_tilt_deg == DEFAULT_MAX_TILT_DEG
+        assert make_policy("descriptor", tripod_env).max_tilt_deg is None
+    finally:
+        table_env.close()
+        tripod_env.close()
 
 
 def test_single_strategy_and_centroid_policies_stay_in_their_slots() -> None:
