@@ -22,23 +22,26 @@ from policies.base import DESCRIPTOR_STRATEGIES, Policy, SlotLayout
 # fits that score ~0. Not from the paper, which omits the value.
 DEFAULT_THRESHOLD = 0.05
 
-# On a table the descriptor takes only pre-grasps approached from above: within this angle of
-# straight down (world -z). Oblique and side approaches meet the table with the lower fingers
-# before they surround the object, the guarded approach stops short and the hand closes on
-# little or nothing (docs/robot.md, "Where the approach stops": 80 % of sphere pre-grasps from
-# above held, 29 % oblique ones). Chosen like the threshold, by replaying the descriptor on the
-# generated collections (runs/collect_v3, collect_val2, collect_v2; docs/evaluation.md, "The
-# approach rule"): 15 / 18 / 20 deg gave 69.2 / 71.0 / 70.0 %, 68 / 71 / 71 % and
-# 63.5 / 62.8 / 62.7 % against 67.0, 66 and 59.0 % without the rule. Not from the paper;
-# ``max_tilt_deg=None`` is the paper's policy, and scenes without a table (tripod) use that.
+# On a table the descriptor takes only pre-grasps approached from above, within this angle of
+# straight down (world -z), except at the last viewpoint, where any grasp beats none. Oblique
+# and side approaches meet the table with the lower fingers before they surround the object,
+# the guarded approach stops short and the hand closes on little or nothing (docs/robot.md:
+# 80 % of sphere pre-grasps from above held, 29 % oblique ones). Chosen like the threshold, by
+# replaying the descriptor on the generated collections (runs/collect_v3, collect_val2,
+# collect_v2; docs/evaluation.md, "The approach rule"): 67.0 / 66 / 59.0 % without the rule,
+# 71.0 / 71 / 62.8 % at 18 deg everywhere (15 and 20 deg: no better), 74.0 / 70 / 66.7 % with
+# every approach allowed at the last view. Not from the paper; ``max_tilt_deg=None`` is the
+# paper's policy, and scenes without a table (tripod) use that.
 DEFAULT_MAX_TILT_DEG = 18.0
+_LAST_VIEWPOINT = 1.0 - 1e-6  # the candidate feature viewpoint at the last one (float32)
 
 
 class ThresholdPolicy(Policy):
     """Best-scoring valid slot among ``strategies`` if it passes ``threshold``, else next view.
 
-    ``max_tilt_deg``: only slots whose approach is within that angle of straight down count
-    (None: every approach).
+    ``max_tilt_deg``: only slots whose approach is within that angle of straight down count,
+    but at the last viewpoint (candidate feature ``viewpoint`` = 1) every one does (None:
+    every approach, at every viewpoint).
     """
 
     def __init__(
@@ -60,6 +63,7 @@ class ThresholdPolicy(Policy):
         self._max_approach_z = (None if max_tilt_deg is None
                                 else -float(np.cos(np.radians(max_tilt_deg))))
         self._approach_z = layout.column("approach_z")
+        self._viewpoint = layout.column("viewpoint")
         self.strategies = tuple(strategies)
         self.slots = np.concatenate([layout.strategy_slots(s) for s in self.strategies])
         self.name = name or "+".join(self.strategies)
@@ -68,7 +72,11 @@ class ThresholdPolicy(Policy):
     def _act(self, candidates: np.ndarray, mask: np.ndarray, deterministic: bool) -> int:
         slots = self.slots[mask[self.slots]]
         if self._max_approach_z is not None:
-            slots = slots[candidates[slots, self._approach_z] <= self._max_approach_z]
+            rows = candidates[slots]
+            # the viewpoint column is index / (n - 1): 1 at the last
+            from_above = (rows[:, self._approach_z] <= self._max_approach_z) | (
+                rows[:, self._viewpoint] >= _LAST_VIEWPOINT)
+            slots = slots[from_above]
         if slots.size == 0:
             return self.layout.next_viewpoint
         scores = candidates[slots, self._score]

@@ -102,6 +102,9 @@ def test_descriptor_on_a_table_takes_only_approaches_from_above() -> None:
     assert int(descriptor_policy(LAYOUT, max_tilt_deg=None).predict(obs)[0]) == 0  # the paper's
     obs, _ = table({0: 0.9, 4: 0.8, 12: 1.0}, approach_z={0: oblique, 4: 0.0, 12: 0.0})
     assert int(descriptor_policy(LAYOUT).predict(obs)[0]) == LAYOUT.next_viewpoint
+    last_view = {k: v.copy() for k, v in obs.items()}
+    last_view["candidates"][:, CANDIDATE_FEATURES.index("viewpoint")] = 1.0
+    assert int(descriptor_policy(LAYOUT).predict(last_view)[0]) == 0  # any grasp beats none
     # single strategies and the centroid baseline keep every approach
     assert int(strategy_policy(LAYOUT, "sphere").predict(obs)[0]) == 0
     assert int(strategy_policy(LAYOUT, "centroid").predict(obs)[0]) == 12
