@@ -53,8 +53,12 @@ def make_policy(
     rng: np.random.Generator | None = None,
     *,
     model_path: str | Path | None = None,
+    max_tilt_deg: float | None = None,
 ) -> Policy:
-    """The policy called ``name`` for ``env`` (``model`` only for ``learned``)."""
+    """The policy called ``name`` for ``env`` (``model`` only for ``learned``).
+    ``max_tilt_deg`` (descriptor only): the approach rule's angle instead of the scene's
+    default (``DEFAULT_MAX_TILT_DEG`` on a table, none on the tripod); 180 keeps every
+    approach, the paper's rule."""
     if model is not None and model_path is not None and Path(model) != Path(model_path):
         raise ValueError(f"give the model once: model={str(model)!r} and "
                          f"model_path={str(model_path)!r} differ")
@@ -69,10 +73,14 @@ def make_policy(
         return LearnedPolicy.load(env, model_path)
     if model_path is not None:
         raise ValueError(f"policy {name!r} takes no model file (got {str(model_path)!r})")
+    if max_tilt_deg is not None and name != "descriptor":
+        raise ValueError(f"max_tilt_deg is the descriptor's approach rule; policy {name!r} "
+                         "takes none")
     layout = SlotLayout.from_env(env)
     if name == "descriptor":
-        return descriptor_policy(layout, threshold,
-                                 DEFAULT_MAX_TILT_DEG if _has_table(env) else None)
+        if max_tilt_deg is None:
+            max_tilt_deg = DEFAULT_MAX_TILT_DEG if _has_table(env) else None
+        return descriptor_policy(layout, threshold, max_tilt_deg)
     if name == "random":
         return RandomValidPolicy(layout, rng)
     return strategy_policy(layout, name, threshold)

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from policies import POLICY_NAMES, shipped_model
-from policies.scripted import DEFAULT_THRESHOLD
+from policies.scripted import DEFAULT_MAX_TILT_DEG, DEFAULT_THRESHOLD
 from shapegrasp_env.evaluation.backends import BACKENDS, WorkerLost, check_backend
 from shapegrasp_env.evaluation.report import console_table, write_run_outputs
 from shapegrasp_env.evaluation.runlock import run_lock
@@ -85,6 +85,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threshold", type=number_arg(float, 0.0, 1.0), default=DEFAULT_THRESHOLD,
                    help=f"confidence threshold of the scripted policies (default "
                         f"{DEFAULT_THRESHOLD})")
+    p.add_argument("--max-tilt-deg", type=number_arg(float, 0.0, 180.0), default=None,
+                   metavar="DEG",
+                   help="descriptor only: on a table it takes the pre-grasps approached within "
+                        "DEG of straight down until the last viewpoint (default "
+                        f"{DEFAULT_MAX_TILT_DEG:g}; 180: every approach, the paper's rule)")
     p.add_argument("--single-view", action="store_true",
                    help="decide at the starting viewpoint only (the paper's per-view protocol): "
                         "'next viewpoint' there ends the episode as 'no grasp predicted'")
@@ -183,6 +188,9 @@ def env_kwargs_from_args(args: argparse.Namespace) -> dict[str, Any]:
 def evaluate(args: argparse.Namespace, command: str | None = None) -> dict[str, Any]:
     """Run (or resume) the evaluation the parsed arguments describe; the results dict."""
     model = args.model
+    if args.max_tilt_deg is not None and args.policy != "descriptor":
+        raise ValueError(f"--max-tilt-deg is the descriptor's approach rule; --policy "
+                         f"{args.policy} takes none")
     if args.policy == "learned" and not model:
         model = shipped_model()  # the selector the README reports; FileNotFoundError if none
     run = RunSpec(
@@ -192,6 +200,7 @@ def evaluate(args: argparse.Namespace, command: str | None = None) -> dict[str, 
         model=str(Path(model).resolve()) if model else None,
         threshold=args.threshold,
         single_view=args.single_view,
+        max_tilt_deg=args.max_tilt_deg,
     )
     out = Path(args.out)
     check_backend(args.backend)  # these two before the lock creates the folder
@@ -204,6 +213,8 @@ def evaluate(args: argparse.Namespace, command: str | None = None) -> dict[str, 
         results = summarize(records, run.scenario, run.policy)
         results.update(seed=args.seed, env_kwargs=run.env_kwargs, model=run.model,
                        threshold=run.threshold, single_view=run.single_view)
+        if run.max_tilt_deg is not None:
+            results["max_tilt_deg"] = run.max_tilt_deg
         write_run_outputs(out, results, records, command, run.threshold)
     return results
 

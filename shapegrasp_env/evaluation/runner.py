@@ -49,13 +49,19 @@ class RunSpec:
     model: str | None = None
     threshold: float = DEFAULT_THRESHOLD
     single_view: bool = False
+    max_tilt_deg: float | None = None  # the descriptor's approach rule; None: the scene's default
 
     def __post_init__(self) -> None:
         if self.scenario not in ENV_IDS:
             raise ValueError(f"scenario must be one of {sorted(ENV_IDS)}, got {self.scenario!r}")
 
     def to_dict(self) -> dict[str, Any]:
-        return json.loads(json.dumps(asdict(self)))  # tuples -> lists, as stored in run.json
+        """As stored in run.json (tuples as lists); ``max_tilt_deg`` only when set, so the
+        folders of runs with the default rule resume as before."""
+        out = json.loads(json.dumps(asdict(self)))
+        if out["max_tilt_deg"] is None:
+            del out["max_tilt_deg"]
+        return out
 
 
 def make_env(scenario: str, env_kwargs: dict[str, Any]) -> gym.Env:
@@ -83,7 +89,8 @@ def _init_worker(run: RunSpec) -> None:
         torch.set_num_threads(1)
     env = make_env(run.scenario, run.env_kwargs)
     _WORKER.update(
-        run=run, env=env, policy=make_policy(run.policy, env, run.model, run.threshold)
+        run=run, env=env, policy=make_policy(run.policy, env, run.model, run.threshold,
+                                             max_tilt_deg=run.max_tilt_deg)
     )
 
 
