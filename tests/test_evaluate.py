@@ -175,7 +175,8 @@ def test_a_run_whose_episodes_all_errored_exits_1_and_says_so(tmp_path: Path, mo
 @pytest.mark.parametrize("flag,value", [("--hold-s", "nan"), ("--hold-s", "inf"),
                                         ("--hold-s", "-1"), ("--seed", "-1"),
                                         ("--workers", "0"), ("--threshold", "nan"),
-                                        ("--max-error-share", "2"), ("--episodes", "x")])
+                                        ("--max-error-share", "2"), ("--episodes", "x"),
+                                        ("--max-tilt-deg", "200"), ("--max-tilt-deg", "nan")])
 def test_bad_numbers_are_refused_before_anything_runs(flag: str, value: str, tmp_path: Path,
                                                       capsys) -> None:
     argv = [*BASE, "--out", str(tmp_path / "run"), flag, value]  # the last one counts
@@ -194,6 +195,25 @@ def test_resume_with_other_settings_is_refused(full_run: Path) -> None:
     args.seed, args.policy = 3, "box"
     with pytest.raises(ValueError, match="other settings"):
         evaluate(args)
+
+
+def test_max_tilt_deg_is_a_setting_of_descriptor_runs(full_run: Path, tmp_path: Path,
+                                                      capsys) -> None:
+    assert "max_tilt_deg" not in json.loads((full_run / "run.json").read_text())["run"]
+    out = tmp_path / "paper_rule"
+    argv = [*BASE, "--episodes", "2", "--max-tilt-deg", "180"]  # the last --episodes counts
+    assert main([*argv, "--out", str(out)]) == 0
+    assert json.loads((out / "run.json").read_text())["run"]["max_tilt_deg"] == 180.0
+    assert json.loads((out / "results.json").read_text())["max_tilt_deg"] == 180.0
+    args = build_parser().parse_args([*argv, "--out", str(out), "--resume"])
+    args.max_tilt_deg = 18.0  # another rule: the records are not this run's
+    with pytest.raises(ValueError, match="other settings"):
+        evaluate(args)
+    other = tmp_path / "centroid"
+    assert main(["--scenario", "table", "--policy", "centroid", "--episodes", "1", "--seed",
+                 "0", "--max-tilt-deg", "18", "--out", str(other)]) == 2
+    assert "--max-tilt-deg is the descriptor's" in capsys.readouterr().err
+    assert not other.exists()
 
 
 def test_wilson_interval_matches_scipy() -> None:

@@ -118,6 +118,9 @@ def test_descriptor_keeps_every_approach_where_there_is_no_table() -> None:
     try:
         assert make_policy("descriptor", table_env).max_tilt_deg == DEFAULT_MAX_TILT_DEG
         assert make_policy("descriptor", tripod_env).max_tilt_deg is None
+        assert make_policy("descriptor", table_env, max_tilt_deg=180).max_tilt_deg == 180
+        with pytest.raises(ValueError, match="max_tilt_deg is the descriptor's"):
+            make_policy("centroid", table_env, max_tilt_deg=18)
     finally:
         table_env.close()
         tripod_env.close()
