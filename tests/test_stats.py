@@ -73,3 +73,29 @@ def test_paired_counts_use_only_seeds_both_runs_finished():
     c = compare.paired(a, b)
     assert (c["pairs"], c["both"], c["only_a"], c["only_b"], c["neither"]) == (3, 1, 1, 0, 1)
     assert c["mcnemar_p"] == 1.0
+
+
+def _run_dir(path, policy, outcomes, **settings):
+    """A minimal evaluation folder: results.json and the per-episode records."""
+    recs = [_record(i, i, "ab"[i % 2], ok) for i, ok in enumerate(outcomes)]
+    path.mkdir()
+    (path / "episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
+    n, k = len(recs), sum(outcomes)
+    (path / "results.json").write_text(json.dumps({
+        "scenario": "table", "policy": policy, "seeds": list(range(n)), "episodes": n,
+        "successes": k, "success_rate": k / n, "ci95": list(wilson(k, n)), "grasp_attempts": n,
+        "grasp_success_rate": k / n, "errors": 0, **settings}))
+    return path
+
+
+def test_comparison_tells_runs_of_one_policy_apart(tmp_path):
+    rule = _run_dir(tmp_path / "rule", "descriptor", [True, True, False, True])
+    paper = _run_dir(tmp_path / "paper", "descriptor", [True, False, False, False],
+                     max_tilt_deg=180.0)
+    again = _run_dir(tmp_path / "again", "descriptor", [False, False, False, True])
+    results = compare.compare([rule, paper, again], tmp_path / "out")
+    assert list(results) == ["descriptor", "descriptor (max tilt 180 deg)",
+                             "descriptor (again)"]
+    pairs = json.loads((tmp_path / "out" / "comparison.json").read_text())["paired"]
+    first = pairs["descriptor vs descriptor (max tilt 180 deg)"]
+    assert (first["both"], first["only_a"], first["only_b"], first["neither"]) == (1, 2, 0, 1)

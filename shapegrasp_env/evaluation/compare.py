@@ -37,18 +37,30 @@ def paired(records_a: Sequence[dict[str, Any]], records_b: Sequence[dict[str, An
             "mcnemar_p": mcnemar_exact(only_a, only_b)}
 
 
+def run_name(results: dict[str, Any]) -> str:
+    """A run's name in the comparison: its policy, and the descriptor's approach rule when the
+    run set one (``--max-tilt-deg``)."""
+    name = str(results["policy"])
+    if results.get("max_tilt_deg") is not None:
+        name += f" (max tilt {results['max_tilt_deg']:g} deg)"
+    return name
+
+
 def compare(run_dirs: Sequence[Path], out: Path) -> dict[str, dict[str, Any]]:
     """Comparison of runs; ValueError if they were not on the same scenario and seeds."""
-    results = {}
+    results, folders = {}, {}
     for d in run_dirs:
         r = json.loads((Path(d) / "results.json").read_text())
-        results[r["policy"]] = r
+        name = run_name(r)
+        if name in results:  # the same policy and settings twice: tell them by folder
+            name = f"{name} ({Path(d).name})"
+        results[name], folders[name] = r, d
     first = next(iter(results.values()))
     for name, r in results.items():
         if r["scenario"] != first["scenario"] or r["seeds"] != first["seeds"]:
             raise ValueError(f"run {name!r} used another scenario or other seeds than "
                              f"{first['policy']!r}: not comparable")
-    records = {name: load_run_records(d) for name, d in zip(results, run_dirs, strict=True)}
+    records = {name: load_run_records(d) for name, d in folders.items()}
     for name, recs in records.items():
         ok = [r for r in recs if "error" not in r]
         results[name]["ci95_objects"] = list(bootstrap_over_clusters(object_clusters(ok)))
