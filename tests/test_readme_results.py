@@ -31,6 +31,7 @@ def _write_run(folder: Path, outcomes: list[bool], predicted: list[bool] | None 
 @pytest.fixture()
 def root(tmp_path: Path) -> Path:
     runs = {"learned": [True, True, True, False], "descriptor": [True, False, False, False],
+            "descriptor_paper": [False, False, True, False],
             "centroid": [False, False, False, True]}
     for s in rr.OBJECT_SETS:
         for policy, outcomes in runs.items():
@@ -53,7 +54,11 @@ def test_policy_rows_count_the_records_and_pair_them_by_seed(root: Path):
     assert "+50.0, p = 0.5 (2 / 0)" in learned
     centroid = next(line for line in lines if "| named (38) | centroid" in line)
     assert "+0.0, p = 1 (1 / 1)" in centroid
-    assert any("descriptor (the paper's policy), threshold 0.45" in line for line in lines)
+    assert any("descriptor (the paper's policy with the approach rule" in line
+               and "threshold 0.45 | 1/4 | 25.0 % |" in line
+               for line in lines)
+    paper = next(line for line in lines if "| named (38) | descriptor, the paper's rule" in line)
+    assert "+0.0, p = 1 (1 / 1)" in paper  # seed 102 only for it, 100 only for the rule
 
 
 

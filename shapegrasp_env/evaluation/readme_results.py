@@ -4,7 +4,8 @@ Every number between README's ``results:begin`` and ``results:end`` markers come
 compressed records under ``docs/evaluation_results/`` (``episodes.jsonl.gz`` per run folder):
 
 - ``current/<set>_<policy>/``: ``scripts/evaluate.py`` runs of the learned, descriptor and
-  centroid policies on the named objects, a generated test split and ``external_dev``;
+  centroid policies on the named objects, a generated test split and ``external_dev``, and
+  ``<set>_descriptor_paper/``, the descriptor with the paper's rule (``--max-tilt-deg 180``);
 - ``reproduce_current/``: ``scripts/reproduce_paper.py``'s experiments A, B (and B without the
   refinement) and C, one folder per strategy.
 
@@ -22,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from policies.scripted import DEFAULT_MAX_TILT_DEG
 from shapegrasp_env.evaluation.compare import paired
 from shapegrasp_env.evaluation.records import load_run_records
 from shapegrasp_env.evaluation.report import ci, pct
@@ -58,7 +60,9 @@ OBJECT_SETS: tuple[ObjectSet, ...] = (
 )
 POLICIES: tuple[tuple[str, str], ...] = (
     ("learned", "learned (shipped selector)"),
-    ("descriptor", "descriptor (the paper's policy)"),
+    ("descriptor", f"descriptor (the paper's policy with the approach rule: from above, "
+                   f"<= {DEFAULT_MAX_TILT_DEG:g} deg, before the last view)"),
+    ("descriptor_paper", "descriptor, the paper's rule (any approach, `--max-tilt-deg 180`)"),
     ("centroid", "centroid (the paper's baseline)"),
 )
 
@@ -104,7 +108,8 @@ def policy_table(root: Path) -> list[str]:
         notes.append(f"`{object_set.key}`: `scripts/evaluate.py --scenario table --policy P "
                      f"{object_set.objects}--episodes {len(first)} --seed {first[0]} "
                      f"--workers 2` (seeds {first[0]}-{first[-1]})")
-    return lines + ["", "Runs (seeds, objects): " + "; ".join(notes) + "."]
+    return lines + ["", "Runs (seeds, objects): " + "; ".join(notes) + "; the paper's rule: "
+                    "`--policy descriptor --max-tilt-deg 180`."]
 
 
 def _strategy_rows(folder: Path, strategies: Sequence[str]) -> dict[str, list[dict[str, Any]]]:
