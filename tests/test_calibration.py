@@ -12,7 +12,14 @@ from tests.synthetic_collection import write_collection
 
 @pytest.fixture(scope="module")
 def data(tmp_path_factory):
-    return load_collection(write_collection(tmp_path_factory.mktemp("cal"), n_episodes=30))
+    data = dict(load_collection(write_collection(tmp_path_factory.mktemp("cal"), n_episodes=30)))
+    # every pre-grasp approached straight down: the descriptor's approach rule keeps them all,
+    # so the threshold alone decides what it executes
+    column = list(data["candidate_features"]).index("approach_z")
+    for key in ("features", "table_features"):
+        data[key] = data[key].copy()
+        data[key][..., column] = -1.0
+    return data
 
 
 def test_candidate_precision_recall_counts_rows_above_t(data):

@@ -83,7 +83,8 @@ def test_policy_choice_on_probed_tables_is_what_the_evaluation_loop_executes() -
     env_b = gym.make(ENV_ID, n_viewpoints=3, **QUICK)
     policy = make_policy("descriptor", env_a, threshold=0.5)
     try:
-        # seed 22: at threshold 0.5 the descriptor moves on once and grasps at the second viewpoint
+        # seed 22: at threshold 0.5, with the approach rule, the descriptor moves on twice and
+        # grasps at the last viewpoint
         for seed in (11, 22):
             episode = probe_episode(env_a, seed)
             assert len(episode.tables) == 3 and episode.truncated_after_last
@@ -96,7 +97,7 @@ def test_policy_choice_on_probed_tables_is_what_the_evaluation_loop_executes() -
             assert (trial.success, trial.reason) == (grasps[0]["success"], grasps[0]["reason"])
             assert trial.lift_height == grasps[0]["lift_height"]
             if seed == 22:
-                assert table.step == 1
+                assert table.step == 2
     finally:
         env_a.close()
         env_b.close()
