@@ -24,6 +24,7 @@ from policies.scripted import (
     DEFAULT_THRESHOLD,
     RandomValidPolicy,
     ThresholdPolicy,
+    descriptor_max_tilt_deg,
     descriptor_policy,
     strategy_policy,
 )
@@ -73,24 +74,23 @@ def make_policy(
         return LearnedPolicy.load(env, model_path)
     if model_path is not None:
         raise ValueError(f"policy {name!r} takes no model file (got {str(model_path)!r})")
-    if max_tilt_deg is not None and name != "descriptor":
+    if max_tilt_deg is not None and name != "descriptor":  # before the env's layout is read
         raise ValueError(f"max_tilt_deg is the descriptor's approach rule; policy {name!r} "
                          "takes none")
     layout = SlotLayout.from_env(env)
     if name == "descriptor":
-        if max_tilt_deg is None:
-            max_tilt_deg = DEFAULT_MAX_TILT_DEG if _has_table(env) else None
-        return descriptor_policy(layout, threshold, max_tilt_deg)
+        return descriptor_policy(layout, threshold,
+                                 descriptor_max_tilt_deg(_scene(env), max_tilt_deg))
     if name == "random":
         return RandomValidPolicy(layout, rng)
     return strategy_policy(layout, name, threshold)
 
 
-def _has_table(env: gym.Env) -> bool:
-    """Whether the env's objects stand on a table (every scene but the tripod; an env-like
-    object without a scene config counts as the table scenario, as the replay env's default)."""
+def _scene(env: gym.Env) -> str:
+    """The env's scene kind (an env-like object without a scene config counts as the table
+    scenario, as the replay env's default)."""
     config = getattr(getattr(env, "unwrapped", env), "config", None)
-    return getattr(config, "scene", "table") != "tripod"
+    return str(getattr(config, "scene", "table"))
 
 
 __all__ = [

@@ -86,6 +86,15 @@ class ThresholdPolicy(Policy):
         return int(slots[best])
 
 
+def descriptor_max_tilt_deg(scene: str, max_tilt_deg: float | None = None) -> float | None:
+    """The approach rule the descriptor uses in ``scene``: ``max_tilt_deg`` when given, else
+    ``DEFAULT_MAX_TILT_DEG`` where objects stand on a table (every scene but the tripod), else
+    None (the paper's rule)."""
+    if max_tilt_deg is not None:
+        return float(max_tilt_deg)
+    return None if scene == "tripod" else DEFAULT_MAX_TILT_DEG
+
+
 def descriptor_policy(layout: SlotLayout, threshold: float = DEFAULT_THRESHOLD,
                       max_tilt_deg: float | None = DEFAULT_MAX_TILT_DEG) -> ThresholdPolicy:
     """The paper's policy: the most promising pre-grasp of the four descriptors (on a table,

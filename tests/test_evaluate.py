@@ -199,7 +199,8 @@ def test_resume_with_other_settings_is_refused(full_run: Path) -> None:
 
 def test_max_tilt_deg_is_a_setting_of_descriptor_runs(full_run: Path, tmp_path: Path,
                                                       capsys) -> None:
-    assert "max_tilt_deg" not in json.loads((full_run / "run.json").read_text())["run"]
+    # the scene's default rule is a setting too: a folder of the paper's rule is not resumed
+    assert json.loads((full_run / "run.json").read_text())["run"]["max_tilt_deg"] == 18.0
     out = tmp_path / "paper_rule"
     argv = [*BASE, "--episodes", "2", "--max-tilt-deg", "180"]  # the last --episodes counts
     assert main([*argv, "--out", str(out)]) == 0

@@ -213,8 +213,9 @@ def evaluate(args: argparse.Namespace, command: str | None = None) -> dict[str, 
         results = summarize(records, run.scenario, run.policy)
         results.update(seed=args.seed, env_kwargs=run.env_kwargs, model=run.model,
                        threshold=run.threshold, single_view=run.single_view)
-        if run.max_tilt_deg is not None:
-            results["max_tilt_deg"] = run.max_tilt_deg
+        rule = run.to_dict().get("max_tilt_deg")
+        if rule is not None:  # the descriptor's approach rule (also the scene's default)
+            results["max_tilt_deg"] = rule
         write_run_outputs(out, results, records, command, run.threshold)
     return results
 

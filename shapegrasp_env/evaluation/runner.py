@@ -22,7 +22,7 @@ from typing import Any, Literal
 import gymnasium as gym
 from tqdm import tqdm
 
-from policies.scripted import DEFAULT_THRESHOLD
+from policies.scripted import DEFAULT_THRESHOLD, descriptor_max_tilt_deg
 from shapegrasp_env.envs.config import scenario_config
 from shapegrasp_env.evaluation.backends import JobFailure, check_backend, map_unordered
 from shapegrasp_env.evaluation.episodes import EpisodeSpec, run_episode
@@ -56,11 +56,17 @@ class RunSpec:
             raise ValueError(f"scenario must be one of {sorted(ENV_IDS)}, got {self.scenario!r}")
 
     def to_dict(self) -> dict[str, Any]:
-        """As stored in run.json (tuples as lists); ``max_tilt_deg`` only when set, so the
-        folders of runs with the default rule resume as before."""
+        """As stored in run.json (tuples as lists). ``max_tilt_deg``: the approach rule the
+        descriptor runs with, also when it is the scene's default, so that a folder written
+        before the rule (or with another) is not resumed with it; absent where there is none
+        (other policies, the tripod)."""
         out = json.loads(json.dumps(asdict(self)))
-        if out["max_tilt_deg"] is None:
+        rule = (descriptor_max_tilt_deg(self.scenario, self.max_tilt_deg)
+                if self.policy == "descriptor" else None)
+        if rule is None:
             del out["max_tilt_deg"]
+        else:
+            out["max_tilt_deg"] = rule
         return out
 
 
