@@ -3,7 +3,8 @@
 ``make_policy(name, env, model=None)`` builds any of them for an env:
 
 - ``descriptor``: the paper's scripted policy (best descriptor pre-grasp above a threshold; on
-  a table, of the pre-grasps approached from above, ``scripted.DEFAULT_MAX_TILT_DEG``);
+  a table, of the pre-grasps approached from above until the last viewpoint,
+  ``scripted.DEFAULT_MAX_TILT_DEG``);
 - ``sphere``, ``cylinder``, ``box``, ``disk``: one strategy alone; ``centroid``: the baseline;
 - ``random``: a uniformly random filled slot (the chance baseline);
 - ``learned``: a MaskablePPO or DQN model loaded from ``model`` (a ``.zip`` path, the CLI's

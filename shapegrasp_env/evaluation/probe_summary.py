@@ -141,7 +141,7 @@ def summarize(directory: str | Path, threshold: float = DEFAULT_THRESHOLD,
     layout = layout_of(data)
     env_like = _LayoutOnly(layout.slots_per_strategy, layout.features)
     descriptor = make_policy("descriptor", env_like, threshold=threshold)
-    best_score = descriptor_policy(layout, threshold=0.0)
+    best_score = descriptor_policy(layout, threshold=0.0, max_tilt_deg=None)  # any approach
     ok = np.flatnonzero(data["episode_n_tables"] > 0)
     first_tables = data["episode_table_start"][ok]
     first_rows = np.flatnonzero(np.isin(data["table"], first_tables))
