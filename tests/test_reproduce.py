@@ -77,3 +77,14 @@ def test_quick_reproduction_of_all_experiments_runs(tmp_path: Path) -> None:
     for sub in ("A_tripod", "B_table", "B_table_no_refine", "C_clutter"):
         assert (tmp_path / sub / "report.md").exists()
     assert "without" in (tmp_path / "ablation_refinement.md").read_text()
+
+
+def test_clutter_takes_the_descriptor_approach_rule_from_the_command_line(tmp_path: Path) -> None:
+    common = ["--experiments", "C", "--quick", "--fast", "--hold-s", "1", "--no-progress"]
+    assert main(["--out", str(tmp_path / "rule"), *common]) == 0
+    assert main(["--out", str(tmp_path / "paper"), *common, "--max-tilt-deg", "180"]) == 0
+    for name, rule in (("rule", 18.0), ("paper", 180.0)):
+        run = json.loads((tmp_path / name / "C_clutter" / "descriptor" / "run.json").read_text())
+        assert run["run"]["max_tilt_deg"] == rule
+        results = tmp_path / name / "C_clutter" / "descriptor" / "results.json"
+        assert json.loads(results.read_text())["max_tilt_deg"] == rule

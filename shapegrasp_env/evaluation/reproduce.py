@@ -87,6 +87,7 @@ class ReproduceOptions:
     fast: bool = False
     hold_s: float | None = None
     threshold: float = PREDICTION_THRESHOLD
+    max_tilt_deg: float | None = None  # C's descriptor: its approach rule (None: the default)
     clutter_episodes: int = 10
     progress: bool = True
     backend: str = "process"
@@ -112,6 +113,9 @@ def _run(opts: ReproduceOptions, folder: Path, run: RunSpec, specs: Sequence[Epi
         results = summarize(records, run.scenario, run.policy)
         results.update(env_kwargs=run.env_kwargs, threshold=run.threshold,
                        single_view=run.single_view)
+        rule = run.to_dict().get("max_tilt_deg")
+        if rule is not None:  # the descriptor's approach rule (C)
+            results["max_tilt_deg"] = rule
         write_run_outputs(folder, results, records, None, run.threshold)
     return results, records
 
@@ -178,7 +182,7 @@ def experiment_c(opts: ReproduceOptions) -> dict[str, Any]:
     run = RunSpec("clutter", "descriptor",
                   opts.env_kwargs(objects=CLUTTER_POOL, clutter_objects=n_objects,
                                   max_attempts=n_objects, placement="upright"),
-                  threshold=opts.threshold)
+                  threshold=opts.threshold, max_tilt_deg=opts.max_tilt_deg)
     specs = [EpisodeSpec(i, opts.seed + i) for i in range(episodes)]
     results, records = _run(opts, folder / "descriptor", run, specs)
     cleared = [r.get("successes", 0) for r in records if "error" not in r]

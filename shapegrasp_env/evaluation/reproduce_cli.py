@@ -36,6 +36,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threshold", type=number_arg(float, 0.0, 1.0), default=PREDICTION_THRESHOLD,
                    help="score a pre-grasp needs to be predicted (default "
                    f"{PREDICTION_THRESHOLD}; the paper gives none)")
+    p.add_argument("--max-tilt-deg", type=number_arg(float, 0.0, 180.0), default=None,
+                   metavar="DEG",
+                   help="C's descriptor policy: its approach rule (default 18 deg from straight "
+                        "down until the last viewpoint; 180: every approach, the paper's rule); "
+                        "A and B score single strategies, which keep every approach")
     p.add_argument("--clutter-episodes", type=POSITIVE_INT, default=10,
                    help="seeded clutter scenes in C (default 10)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -50,7 +55,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         out=Path(args.out),
         experiments=tuple(e.strip().upper() for e in args.experiments.split(",") if e.strip()),
         quick=args.quick, workers=args.workers, seed=args.seed, fast=args.fast,
-        hold_s=args.hold_s, threshold=args.threshold, clutter_episodes=args.clutter_episodes,
+        hold_s=args.hold_s, threshold=args.threshold, max_tilt_deg=args.max_tilt_deg,
+        clutter_episodes=args.clutter_episodes,
         progress=not args.no_progress, backend=args.backend,
     )
     try:
