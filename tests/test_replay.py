@@ -177,3 +177,17 @@ def test_a_policy_that_knows_the_outcomes_reaches_the_ceiling(data, capsys) -> N
     assert descriptor["success_rate"] <= ceiling
     assert main(["--data", "/nonexistent/collection"]) == 2
     assert "no run.json" in capsys.readouterr().err
+
+
+def test_collection_replay_takes_the_scripted_policies_settings(data) -> None:
+    from shapegrasp_env.evaluation.replay_eval import compare_on_collection, replay_success
+
+    env = ReplayEnv(data)
+    rule = compare_on_collection(data)["descriptor"]
+    paper = compare_on_collection(data, max_tilt_deg=180.0)["descriptor"]
+    strict = compare_on_collection(data, threshold=1.0)["descriptor"]
+    assert rule == replay_success(make_policy("descriptor", env), env)
+    assert paper == replay_success(make_policy("descriptor", env, max_tilt_deg=180.0), env)
+    assert strict["grasps"] == 0  # no score reaches 1 (uniform in [0, 1))
+    # the synthetic approaches are uniform: the rule keeps fewer, so it moves on more often
+    assert rule["next_viewpoint_steps"] > paper["next_viewpoint_steps"]

@@ -74,35 +74,49 @@ def oracle_success(env: ReplayEnv) -> float:
 
 def compare_on_collection(data: Any, model: str | None = None,
                           policies: tuple[str, ...] = ("descriptor", "centroid"),
+                          threshold: float | None = None, max_tilt_deg: float | None = None,
                           ) -> dict[str, Any]:
     """Every policy (and ``model``, as ``learned``) on every usable episode of a collection
-    (its folder or ``load_collection``'s arrays): the same recorded tables and trials."""
-    from policies import make_policy
+    (its folder or ``load_collection``'s arrays): the same recorded tables and trials.
+    ``threshold`` (scripted policies) and ``max_tilt_deg`` (the descriptor's approach rule)
+    replace the defaults, to compare settings of the scripted policies without simulating."""
+    from policies import DEFAULT_THRESHOLD, make_policy
 
     env = ReplayEnv(data)
     out: dict[str, Any] = {"episodes": len(env.episodes), "oracle_success_rate":
                            oracle_success(env)}
+    t = DEFAULT_THRESHOLD if threshold is None else threshold
     for name in policies:
-        out[name] = replay_success(make_policy(name, env), env)
+        rule = {"max_tilt_deg": max_tilt_deg} if name == "descriptor" else {}
+        out[name] = replay_success(make_policy(name, env, threshold=t, **rule), env)
     if model is not None:
         out["learned"] = replay_success(make_policy("learned", env, model=model), env)
     return out
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m shapegrasp_env.evaluation.replay_eval --data DIR [--model ZIP]``."""
+    """``python -m shapegrasp_env.evaluation.replay_eval --data DIR [--model ZIP]
+    [--threshold T] [--max-tilt-deg DEG]``."""
     import argparse
     import json
     import sys
+
+    from shapegrasp_env.evaluation.evaluate import number_arg
 
     p = argparse.ArgumentParser(description="Policies on a trial collection's recorded tables "
                                 "and outcomes (exact counterfactuals, no simulation).")
     p.add_argument("--data", required=True, help="collection folder (scripts/collect.py)")
     p.add_argument("--model", help="a learned model .zip (reported as 'learned')")
+    p.add_argument("--threshold", type=number_arg(float, 0.0, 1.0), default=None,
+                   help="confidence threshold of the scripted policies (default: theirs)")
+    p.add_argument("--max-tilt-deg", type=number_arg(float, 0.0, 180.0), default=None,
+                   metavar="DEG", help="the descriptor's approach rule (default: the table's; "
+                   "180: every approach, the paper's rule)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     args = p.parse_args(argv)
     try:
-        result = compare_on_collection(args.data, args.model)
+        result = compare_on_collection(args.data, args.model, threshold=args.threshold,
+                                       max_tilt_deg=args.max_tilt_deg)
     except (ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
