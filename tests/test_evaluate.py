@@ -282,11 +282,14 @@ def test_perception_flags_reach_the_env_from_every_command() -> None:
     for parser, more in ((build_parser(), ["--policy", "descriptor"]),
                          (build_collect_parser(), []), (build_probe_parser(), [])):
         base = common + more
-        kwargs = env_kwargs_from_args(parser.parse_args(base + ["--warm-start", "--no-refine"]))
-        assert kwargs["perception"] == {"ransac": {"warm_start": True},
+        kwargs = env_kwargs_from_args(parser.parse_args(
+            base + ["--warm-start", "--no-refine", "--admissible-evidence"]))
+        assert kwargs["perception"] == {"ransac": {"warm_start": True,
+                                                   "admissible_evidence": True},
                                         "refine": {"enabled": False}}
         config = scenario_config("table", **kwargs)
         assert config.perception.ransac.warm_start and not config.perception.refine.enabled
+        assert config.perception.ransac.admissible_evidence
         assert "perception" not in env_kwargs_from_args(parser.parse_args(base))
 
 
@@ -301,7 +304,7 @@ def test_collect_and_probe_check_their_numbers_as_evaluate_does(capsys) -> None:
 
     env_flags = {"--objects", "--objects-dir", "--procedural", "--procedural-seed",
                  "--procedural-classes", "--fast", "--hold-s", "--placement", "--no-refine",
-                 "--warm-start"}
+                 "--warm-start", "--admissible-evidence"}
     common = ["--scenario", "table", "--out", "x"]
     for parser, more in ((build_parser(), ["--policy", "descriptor"]),
                          (build_collect_parser(), []), (build_probe_parser(), [])):

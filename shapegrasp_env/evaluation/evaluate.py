@@ -120,6 +120,9 @@ def add_env_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--warm-start", action="store_true",
                    help="perception warm start across the frames of a viewpoint "
                         "(ransac.warm_start, docs/perception.md)")
+    p.add_argument("--admissible-evidence", action="store_true",
+                   help="the plane competes only with curved fits within the primitives' size "
+                        "limits (ransac.admissible_evidence, opt-in; docs/perception.md)")
 
 
 def add_procedural_classes_argument(p: argparse.ArgumentParser) -> None:
@@ -179,7 +182,9 @@ def env_kwargs_from_args(args: argparse.Namespace) -> dict[str, Any]:
     if args.no_refine:
         perception["refine"] = {"enabled": False}
     if args.warm_start:
-        perception["ransac"] = {"warm_start": True}
+        perception.setdefault("ransac", {})["warm_start"] = True
+    if args.admissible_evidence:
+        perception.setdefault("ransac", {})["admissible_evidence"] = True
     if perception:
         kwargs["perception"] = perception
     return kwargs

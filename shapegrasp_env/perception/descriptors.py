@@ -118,6 +118,14 @@ def _fit_segments(surface: SurfaceImage, kept: list[Segment], intrinsics: Camera
     plane_cost = np.where(pla.ok, pla.cost, tau * tau)
     sph_cost = np.where(sph.ok, sph.cost, np.inf) if sph is not None else big
     cyl_cost = np.where(cyl.ok, cyl.cost, np.inf) if cyl is not None else big
+    if rc.admissible_evidence:  # only fits within the primitives' limits compete
+        if sph is not None:
+            r, sc = sph.params["radius"], config.sphere
+            sph_cost = np.where((r >= sc.min_radius) & (r <= sc.max_radius), sph_cost, np.inf)
+        if cyl is not None:
+            r, h, cc = cyl.params["radius"], cyl.params["height"], config.cylinder
+            cyl_cost = np.where((r >= cc.min_radius) & (r <= cc.max_radius)
+                                & (h >= cc.min_height) & (h <= cc.max_height), cyl_cost, np.inf)
     curved_cost = np.minimum(sph_cost, cyl_cost)
     zero, one = rc.evidence_ratio_none, rc.evidence_ratio_full
 
