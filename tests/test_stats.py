@@ -92,7 +92,8 @@ def test_comparison_tells_runs_of_one_policy_apart(tmp_path):
     rule = _run_dir(tmp_path / "rule", "descriptor", [True, True, False, True])
     paper = _run_dir(tmp_path / "paper", "descriptor", [True, False, False, False],
                      max_tilt_deg=180.0)
-    again = _run_dir(tmp_path / "again", "descriptor", [False, False, False, True])
+    again = _run_dir(tmp_path / "again", "descriptor", [False, False, False, True],
+                     max_tilt_deg=18.0)  # the table's default rule, as runs now record it
     results = compare.compare([rule, paper, again], tmp_path / "out")
     assert list(results) == ["descriptor", "descriptor (max tilt 180 deg)",
                              "descriptor (again)"]

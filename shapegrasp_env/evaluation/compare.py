@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from policies.scripted import descriptor_max_tilt_deg
 from shapegrasp_env.evaluation import figures
 from shapegrasp_env.evaluation.records import load_run_records
 from shapegrasp_env.evaluation.report import ci, pct
@@ -38,11 +39,12 @@ def paired(records_a: Sequence[dict[str, Any]], records_b: Sequence[dict[str, An
 
 
 def run_name(results: dict[str, Any]) -> str:
-    """A run's name in the comparison: its policy, and the descriptor's approach rule when the
-    run set one (``--max-tilt-deg``)."""
+    """A run's name in the comparison: its policy, and the descriptor's approach rule when it
+    is not the scene's default (``--max-tilt-deg``)."""
     name = str(results["policy"])
-    if results.get("max_tilt_deg") is not None:
-        name += f" (max tilt {results['max_tilt_deg']:g} deg)"
+    rule = results.get("max_tilt_deg")
+    if rule is not None and rule != descriptor_max_tilt_deg(str(results["scenario"])):
+        name += f" (max tilt {rule:g} deg)"
     return name
 
 

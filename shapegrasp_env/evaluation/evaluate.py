@@ -218,9 +218,8 @@ def evaluate(args: argparse.Namespace, command: str | None = None) -> dict[str, 
         results = summarize(records, run.scenario, run.policy)
         results.update(seed=args.seed, env_kwargs=run.env_kwargs, model=run.model,
                        threshold=run.threshold, single_view=run.single_view)
-        rule = run.to_dict().get("max_tilt_deg")
-        if rule is not None:  # the descriptor's approach rule (also the scene's default)
-            results["max_tilt_deg"] = rule
+        if run.descriptor_rule is not None:  # also when it is the scene's default
+            results["max_tilt_deg"] = run.descriptor_rule
         write_run_outputs(out, results, records, command, run.threshold)
     return results
 

@@ -113,9 +113,8 @@ def _run(opts: ReproduceOptions, folder: Path, run: RunSpec, specs: Sequence[Epi
         results = summarize(records, run.scenario, run.policy)
         results.update(env_kwargs=run.env_kwargs, threshold=run.threshold,
                        single_view=run.single_view)
-        rule = run.to_dict().get("max_tilt_deg")
-        if rule is not None:  # the descriptor's approach rule (C)
-            results["max_tilt_deg"] = rule
+        if run.descriptor_rule is not None:  # C's descriptor
+            results["max_tilt_deg"] = run.descriptor_rule
         write_run_outputs(folder, results, records, None, run.threshold)
     return results, records
 

@@ -55,18 +55,23 @@ class RunSpec:
         if self.scenario not in ENV_IDS:
             raise ValueError(f"scenario must be one of {sorted(ENV_IDS)}, got {self.scenario!r}")
 
+    @property
+    def descriptor_rule(self) -> float | None:
+        """The approach rule the run's policy uses: ``max_tilt_deg`` or the scene's default
+        for the descriptor; None for other policies and where there is none (the tripod)."""
+        if self.policy != "descriptor":
+            return None
+        return descriptor_max_tilt_deg(self.scenario, self.max_tilt_deg)
+
     def to_dict(self) -> dict[str, Any]:
-        """As stored in run.json (tuples as lists). ``max_tilt_deg``: the approach rule the
-        descriptor runs with, also when it is the scene's default, so that a folder written
-        before the rule (or with another) is not resumed with it; absent where there is none
-        (other policies, the tripod)."""
+        """As stored in run.json (tuples as lists). ``max_tilt_deg``: ``descriptor_rule``,
+        also when it is the scene's default, so that a folder written before the rule (or
+        with another) is not resumed with it; absent where there is none."""
         out = json.loads(json.dumps(asdict(self)))
-        rule = (descriptor_max_tilt_deg(self.scenario, self.max_tilt_deg)
-                if self.policy == "descriptor" else None)
-        if rule is None:
+        if self.descriptor_rule is None:
             del out["max_tilt_deg"]
         else:
-            out["max_tilt_deg"] = rule
+            out["max_tilt_deg"] = self.descriptor_rule
         return out
 
 
@@ -96,7 +101,7 @@ def _init_worker(run: RunSpec) -> None:
     env = make_env(run.scenario, run.env_kwargs)
     _WORKER.update(
         run=run, env=env, policy=make_policy(run.policy, env, run.model, run.threshold,
-                                             max_tilt_deg=run.max_tilt_deg)
+                                             max_tilt_deg=run.descriptor_rule)
     )
 
 
