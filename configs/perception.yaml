@@ -68,9 +68,10 @@ ransac:
   # inlier_distance: 2.8 mm, ~ the noise at 1 m) is flat: no sphere/cylinder is fitted
   flat_inlier_ratio: 0.95
   flat_rms_fraction: 0.35
-  # opt-in: the plane competes only with curved fits within the primitives' size limits
-  # (docs/perception.md, "Admissible evidence")
-  admissible_evidence: false
+  # the plane competes only with curved fits within the primitives' size limits
+  # (docs/perception.md, "Admissible evidence"; false: every fit competes, the rule before
+  # 2026-12-15)
+  admissible_evidence: true
 sphere:
   enabled: true
   # min: fingertips ~120 deg apart close to ~4 cm apart without meeting -> r >= 0.02 m

@@ -1,6 +1,7 @@
-"""``ransac.admissible_evidence`` (opt-in): a lumpy generated blob whose best sphere is too
-large for a sphere hypothesis gets no candidate at all by default, and planar ones when only
-admissible curved fits compete with the plane (docs/perception.md, "Admissible evidence")."""
+"""``ransac.admissible_evidence`` (the default since 2026-12-15): a lumpy generated blob whose
+best sphere is too large for a sphere hypothesis got no candidate at all when every fit competed
+with the plane, and gets planar ones when only admissible curved fits do (docs/perception.md,
+"Admissible evidence")."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from shapegrasp_env.perception import CameraIntrinsics, PerceptionConfig, Percep
 from shapegrasp_env.sim.scene import OBJECT_SITE_XY
 
 # generated blobs (procedural_seed 21, the blob benchmark) whose first view had no descriptor
-# candidate in the default pipeline (docs/evaluation_results/blob_dev/)
+# candidate with every fit competing (docs/evaluation_results/blob_dev/)
 SEEDS = (13, 28)
 
 
@@ -34,12 +35,13 @@ def first_views():
 
 
 def test_admissible_evidence_gives_a_lumpy_blob_a_box_candidate(first_views) -> None:
-    default = PerceptionPipeline(PerceptionConfig())
-    admissible = PerceptionPipeline(replace(PerceptionConfig(),
-                                            {"ransac": {"admissible_evidence": True}}))
+    assert PerceptionConfig().ransac.admissible_evidence  # the default
+    every_fit = PerceptionPipeline(replace(PerceptionConfig(),
+                                           {"ransac": {"admissible_evidence": False}}))
+    admissible = PerceptionPipeline(PerceptionConfig())
     for depth, intrinsics, world_T_camera in first_views:
         rng = np.random.default_rng(0)
-        assert default.detect(depth, intrinsics, world_T_camera, rng=rng).pregrasps == []
+        assert every_fit.detect(depth, intrinsics, world_T_camera, rng=rng).pregrasps == []
         found = admissible.detect(depth, intrinsics, world_T_camera,
                                   rng=np.random.default_rng(0)).pregrasps
         boxes = [p for p in found if p.strategy == "box"]

@@ -291,6 +291,9 @@ def test_perception_flags_reach_the_env_from_every_command() -> None:
         assert config.perception.ransac.warm_start and not config.perception.refine.enabled
         assert config.perception.ransac.admissible_evidence
         assert "perception" not in env_kwargs_from_args(parser.parse_args(base))
+        off = env_kwargs_from_args(parser.parse_args(base + ["--no-admissible-evidence"]))
+        assert off["perception"] == {"ransac": {"admissible_evidence": False}}
+        assert not scenario_config("table", **off).perception.ransac.admissible_evidence
 
 
 def test_collect_and_probe_check_their_numbers_as_evaluate_does(capsys) -> None:

@@ -120,9 +120,10 @@ def add_env_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--warm-start", action="store_true",
                    help="perception warm start across the frames of a viewpoint "
                         "(ransac.warm_start, docs/perception.md)")
-    p.add_argument("--admissible-evidence", action="store_true",
+    p.add_argument("--admissible-evidence", action=argparse.BooleanOptionalAction,
                    help="the plane competes only with curved fits within the primitives' size "
-                        "limits (ransac.admissible_evidence, opt-in; docs/perception.md)")
+                        "limits (ransac.admissible_evidence, the default; --no-admissible-"
+                        "evidence: every fit competes, as before 2026-12-15; docs/perception.md)")
 
 
 def add_procedural_classes_argument(p: argparse.ArgumentParser) -> None:
@@ -183,8 +184,8 @@ def env_kwargs_from_args(args: argparse.Namespace) -> dict[str, Any]:
         perception["refine"] = {"enabled": False}
     if args.warm_start:
         perception.setdefault("ransac", {})["warm_start"] = True
-    if args.admissible_evidence:
-        perception.setdefault("ransac", {})["admissible_evidence"] = True
+    if args.admissible_evidence is not None:
+        perception.setdefault("ransac", {})["admissible_evidence"] = args.admissible_evidence
     if perception:
         kwargs["perception"] = perception
     return kwargs

@@ -113,12 +113,12 @@ class RansacConfig:
     # inlier_distance: 2.8 mm, ~ the noise at 1 m) is flat: no sphere/cylinder is fitted
     flat_inlier_ratio: float = 0.95
     flat_rms_fraction: float = 0.35
-    # Opt-in (off by default until the records are rerun; docs/perception.md, "Admissible
-    # evidence"): the plane competes only with curved fits that could become a hypothesis
-    # (sphere / cylinder radius and height within their limits). Off, a gently curved lump
-    # whose best sphere is too large (r > sphere.max_radius) is no sphere and, its curved
-    # cost beating the plane's, no box or disk either: no candidate at all.
-    admissible_evidence: bool = False
+    # The plane competes only with curved fits that could become a hypothesis (sphere /
+    # cylinder radius and height within their limits; docs/perception.md, "Admissible
+    # evidence"). Off (the rule before 2026-12-15), a gently curved lump whose best sphere is
+    # too large (r > sphere.max_radius) is no sphere and, its curved cost beating the plane's,
+    # no box or disk either: no candidate at all.
+    admissible_evidence: bool = True
     # Warm start across frames of a still camera (off by default; perception/warm.py):
     # ``detect(..., previous=...)`` keeps a segment's previous hypotheses when it overlaps a
     # previous segment by ``warm_iou`` (IoU) and the previous primitives' inlier ratio on its
