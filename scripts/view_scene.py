@@ -16,6 +16,8 @@ import argparse
 import os
 import sys
 
+from shapegrasp_env.evaluation.arg_types import POSITIVE_INT, SEED, number_arg
+
 PROG = "view_scene.py"
 
 
@@ -27,16 +29,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--object", metavar="NAME",
                    help="cylinder or ball (demo primitives, default on tripod/table), none "
                    "(empty scene), or an object of the object set; clutter: a comma list")
-    p.add_argument("--count", type=int, default=5,
+    p.add_argument("--count", type=POSITIVE_INT, default=5,
                    help="clutter: number of objects drawn when --object is not given "
                    "(default 5, the paper's)")
-    p.add_argument("--seed", type=int, default=0,
+    p.add_argument("--seed", type=SEED, default=0,
                    help="seed of the object draw, placement and sensor noise (default 0)")
     p.add_argument("--placement", choices=("upright", "lying", "random"),
                    help="how named objects are put down (default: the scenario's)")
-    p.add_argument("--procedural", type=int, default=0, metavar="N",
+    p.add_argument("--procedural", type=number_arg(int, 0), default=0, metavar="N",
                    help="object set: N generated objects instead of the named ones")
-    p.add_argument("--procedural-seed", type=int, default=0,
+    p.add_argument("--procedural-seed", type=SEED, default=0,
                    help="seed of the generated objects (default 0)")
     p.add_argument("--objects-dir", metavar="DIR",
                    help="object set: every .obj/.stl mesh in DIR (see docs/objects.md)")
@@ -47,8 +49,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--camera", default="overview",
                    help="camera of --snapshot (default overview; wrist_depth is the depth "
                    "sensor's); an unknown name lists the scene's cameras")
-    p.add_argument("--width", type=int, default=960, help="snapshot width in pixels")
-    p.add_argument("--height", type=int, default=720, help="snapshot height in pixels")
+    p.add_argument("--width", type=POSITIVE_INT, default=960, help="snapshot width in pixels")
+    p.add_argument("--height", type=POSITIVE_INT, default=720, help="snapshot height in pixels")
     return p
 
 
@@ -66,8 +68,6 @@ def main(argv: list[str] | None = None) -> int:
     names = [n.strip() for n in (args.object or "").split(",") if n.strip()]
     if args.kind != "clutter" and len(names) > 1:
         return _fail(f"--object takes one object on {args.kind}; a comma list is for clutter")
-    if args.count < 1:
-        return _fail(f"--count must be >= 1, got {args.count}")
     env = None
     try:
         if _is_demo(args, names):

@@ -54,6 +54,24 @@ def test_view_scene_bad_choice_is_one_line_listing_the_valid_ones(tmp_path, caps
     assert not out.exists()
 
 
+@pytest.mark.parametrize("argv, says", [
+    (["--object", "soda_can", "--seed", "-1"], "--seed: must be in [0,"),
+    (["--kind", "clutter", "--count", "0"], "--count: must be >= 1"),
+    (["--procedural", "-3"], "--procedural: must be >= 0"),
+    (["--width", "0"], "--width: must be >= 1"),
+])
+def test_view_scene_bad_number_is_a_usage_error_before_any_scene(tmp_path, capsys, argv, says):
+    """A seed gymnasium would refuse with a traceback, an empty image or clutter of no objects
+    is argparse's one-line usage error, before a scene is built or a file written."""
+    out = tmp_path / "x.png"
+    with pytest.raises(SystemExit) as stop:
+        _view_scene_main()([*argv, "--snapshot", str(out)])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert says in err and "Traceback" not in err, err
+    assert not out.exists()
+
+
 def test_clutter_view_places_all_five_objects_in_the_overview_camera():
     """The clutter scene is the episode's: 5 objects (not the demo's 2), all on the table
     and inside the overview camera's image."""

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 import shlex
 import sys
 from collections.abc import Sequence
@@ -12,6 +11,7 @@ from typing import Any
 
 from policies import POLICY_NAMES, shipped_model
 from policies.scripted import DEFAULT_MAX_TILT_DEG, DEFAULT_THRESHOLD
+from shapegrasp_env.evaluation.arg_types import POSITIVE_INT, SEED, number_arg
 from shapegrasp_env.evaluation.backends import BACKENDS, WorkerLost, check_backend
 from shapegrasp_env.evaluation.report import console_table, write_run_outputs
 from shapegrasp_env.evaluation.runlock import run_lock
@@ -31,28 +31,6 @@ EXIT_USAGE = 2  # bad arguments or a run that could not start
 EXIT_INTERRUPTED = 130
 
 
-def number_arg(kind: type, low: float | None = None, high: float | None = None):
-    """An argparse type: a finite ``kind`` in [low, high], else a one-line usage error."""
-    def parse(text: str):
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not a{'n integer' if kind is int else ' number'}"
-                                             f": {text!r}") from None
-        if not math.isfinite(value):
-            raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
-        if (low is not None and value < low) or (high is not None and value > high):
-            bounds = (f">= {low}" if high is None else f"<= {high}" if low is None
-                      else f"in [{low}, {high}]")
-            raise argparse.ArgumentTypeError(f"must be {bounds}, got {text!r}")
-        return value
-
-    parse.__name__ = kind.__name__  # argparse names the type in its messages
-    return parse
-
-
-POSITIVE_INT = number_arg(int, 1)
-SEED = number_arg(int, 0, 2**32 - 1)  # numpy seeds are non-negative
 
 
 def build_parser() -> argparse.ArgumentParser:

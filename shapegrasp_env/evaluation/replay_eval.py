@@ -101,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     import json
     import sys
 
-    from shapegrasp_env.evaluation.evaluate import number_arg
+    from shapegrasp_env.evaluation.arg_types import number_arg
 
     p = argparse.ArgumentParser(description="Policies on a trial collection's recorded tables "
                                 "and outcomes (exact counterfactuals, no simulation).")

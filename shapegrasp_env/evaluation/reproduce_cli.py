@@ -8,8 +8,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from shapegrasp_env.evaluation.arg_types import POSITIVE_INT, SEED, number_arg
 from shapegrasp_env.evaluation.backends import BACKENDS, WorkerLost
-from shapegrasp_env.evaluation.evaluate import POSITIVE_INT, SEED, number_arg
 from shapegrasp_env.evaluation.reproduce import PREDICTION_THRESHOLD
 
 
