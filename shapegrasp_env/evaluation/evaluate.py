@@ -31,8 +31,6 @@ EXIT_USAGE = 2  # bad arguments or a run that could not start
 EXIT_INTERRUPTED = 130
 
 
-
-
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         description="Evaluate a grasp-selection policy: N seeded episodes (episode i uses seed "
