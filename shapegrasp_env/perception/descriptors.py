@@ -118,14 +118,18 @@ def _fit_segments(surface: SurfaceImage, kept: list[Segment], intrinsics: Camera
     plane_cost = np.where(pla.ok, pla.cost, tau * tau)
     sph_cost = np.where(sph.ok, sph.cost, np.inf) if sph is not None else big
     cyl_cost = np.where(cyl.ok, cyl.cost, np.inf) if cyl is not None else big
+    # fits within the primitives' size limits: only these can become hypotheses (below)
+    sph_in_limits = cyl_in_limits = np.zeros(len(kept), dtype=bool)
+    if sph is not None:
+        r, sc = sph.params["radius"], config.sphere
+        sph_in_limits = (r >= sc.min_radius) & (r <= sc.max_radius)
+    if cyl is not None:
+        r, h, cc = cyl.params["radius"], cyl.params["height"], config.cylinder
+        cyl_in_limits = ((r >= cc.min_radius) & (r <= cc.max_radius)
+                         & (h >= cc.min_height) & (h <= cc.max_height))
     if rc.admissible_evidence:  # only fits within the primitives' limits compete
-        if sph is not None:
-            r, sc = sph.params["radius"], config.sphere
-            sph_cost = np.where((r >= sc.min_radius) & (r <= sc.max_radius), sph_cost, np.inf)
-        if cyl is not None:
-            r, h, cc = cyl.params["radius"], cyl.params["height"], config.cylinder
-            cyl_cost = np.where((r >= cc.min_radius) & (r <= cc.max_radius)
-                                & (h >= cc.min_height) & (h <= cc.max_height), cyl_cost, np.inf)
+        sph_cost = np.where(sph_in_limits, sph_cost, np.inf)
+        cyl_cost = np.where(cyl_in_limits, cyl_cost, np.inf)
     curved_cost = np.minimum(sph_cost, cyl_cost)
     zero, one = rc.evidence_ratio_none, rc.evidence_ratio_full
 
@@ -159,7 +163,7 @@ def _fit_segments(surface: SurfaceImage, kept: list[Segment], intrinsics: Camera
 
         if sph is not None and sph.ok[i] and sph.inlier_ratio[i] >= rc.min_inlier_ratio:
             c, r = sph.params["center"][i], float(sph.params["radius"][i])
-            if config.sphere.min_radius <= r <= config.sphere.max_radius and c[2] > 0:
+            if sph_in_limits[i] and c[2] > 0:
                 # the curvature test eats about half a normal window along the silhouette
                 # (curved segments are not grown back like planar ones): a near ball's
                 # segment covers ~60 % of its disc, a far one's less
@@ -170,11 +174,10 @@ def _fit_segments(surface: SurfaceImage, kept: list[Segment], intrinsics: Camera
         if cyl is not None and cyl.ok[i] and cyl.inlier_ratio[i] >= rc.min_inlier_ratio:
             c, u = cyl.params["center"][i], cyl.params["axis"][i]
             r, h = float(cyl.params["radius"][i]), float(cyl.params["height"][i])
-            cc = config.cylinder
             view = c / max(norm(c), 1e-9)
             sin_a = float(np.sqrt(max(0.0, 1.0 - (view @ u) ** 2)))
-            if (cc.min_radius <= r <= cc.max_radius and cc.min_height <= h <= cc.max_height
-                    and c[2] > 0 and sin_a >= np.sin(np.radians(cc.min_view_angle_deg))):
+            if (cyl_in_limits[i] and c[2] > 0
+                    and sin_a >= np.sin(np.radians(config.cylinder.min_view_angle_deg))):
                 expected = 2 * r * h * sin_a * f2 / (c[2] * c[2])  # side's image area (px)
                 q = quality(cyl, n_px / expected, 1.0, float(cylinder_evidence[i]))
                 out.append(Hypothesis(CylinderPrimitive(center=c.copy(), axis=u.copy(), radius=r,
