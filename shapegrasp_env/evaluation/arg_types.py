@@ -29,3 +29,4 @@ def number_arg(kind: type, low: float | None = None, high: float | None = None):
 
 POSITIVE_INT = number_arg(int, 1)
 SEED = number_arg(int, 0, 2**32 - 1)  # numpy seeds are non-negative
+TILT_DEG = number_arg(float, 0.0, 180.0)  # the descriptor's approach rule, --max-tilt-deg

@@ -11,7 +11,7 @@ from typing import Any
 
 from policies import POLICY_NAMES, shipped_model
 from policies.scripted import DEFAULT_MAX_TILT_DEG, DEFAULT_THRESHOLD
-from shapegrasp_env.evaluation.arg_types import POSITIVE_INT, SEED, number_arg
+from shapegrasp_env.evaluation.arg_types import POSITIVE_INT, SEED, TILT_DEG, number_arg
 from shapegrasp_env.evaluation.backends import BACKENDS, WorkerLost, check_backend
 from shapegrasp_env.evaluation.report import console_table, write_run_outputs
 from shapegrasp_env.evaluation.runlock import run_lock
@@ -61,7 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threshold", type=number_arg(float, 0.0, 1.0), default=DEFAULT_THRESHOLD,
                    help=f"confidence threshold of the scripted policies (default "
                         f"{DEFAULT_THRESHOLD})")
-    p.add_argument("--max-tilt-deg", type=number_arg(float, 0.0, 180.0), default=None,
+    p.add_argument("--max-tilt-deg", type=TILT_DEG, default=None,
                    metavar="DEG",
                    help="descriptor only: on a table it takes the pre-grasps approached within "
                         "DEG of straight down until the last viewpoint (default "

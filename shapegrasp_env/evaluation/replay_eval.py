@@ -101,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     import json
     import sys
 
-    from shapegrasp_env.evaluation.arg_types import number_arg
+    from shapegrasp_env.evaluation.arg_types import TILT_DEG, number_arg
 
     p = argparse.ArgumentParser(description="Policies on a trial collection's recorded tables "
                                 "and outcomes (exact counterfactuals, no simulation).")
@@ -109,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--model", help="a learned model .zip (reported as 'learned')")
     p.add_argument("--threshold", type=number_arg(float, 0.0, 1.0), default=None,
                    help="confidence threshold of the scripted policies (default: theirs)")
-    p.add_argument("--max-tilt-deg", type=number_arg(float, 0.0, 180.0), default=None,
+    p.add_argument("--max-tilt-deg", type=TILT_DEG, default=None,
                    metavar="DEG", help="the descriptor's approach rule (default: the table's; "
                    "180: every approach, the paper's rule)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from shapegrasp_env.evaluation.arg_types import POSITIVE_INT, SEED, number_arg
+from shapegrasp_env.evaluation.arg_types import POSITIVE_INT, SEED, TILT_DEG, number_arg
 from shapegrasp_env.evaluation.backends import BACKENDS, WorkerLost
 from shapegrasp_env.evaluation.reproduce import PREDICTION_THRESHOLD
 
@@ -36,7 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threshold", type=number_arg(float, 0.0, 1.0), default=PREDICTION_THRESHOLD,
                    help="score a pre-grasp needs to be predicted (default "
                    f"{PREDICTION_THRESHOLD}; the paper gives none)")
-    p.add_argument("--max-tilt-deg", type=number_arg(float, 0.0, 180.0), default=None,
+    p.add_argument("--max-tilt-deg", type=TILT_DEG, default=None,
                    metavar="DEG",
                    help="C's descriptor policy: its approach rule (default 18 deg from straight "
                         "down until the last viewpoint; 180: every approach, the paper's rule); "
